@@ -1,0 +1,165 @@
+//! The rig: mechanics from the URDF, the hardware profile, gravity. Immutable
+//! during a run (like MuJoCo's mjModel); overrides and samples make a new one.
+
+use std::path::{Path, PathBuf};
+
+use crate::dynamics::PlantParams;
+use crate::error::ModelError;
+use crate::profile::HardwareProfile;
+use crate::urdf::{Mechanics, embedded_path, parse_urdf, read_urdf_file};
+
+/// The embedded default rig's files, compiled into the binary.
+pub const SEED_URDF: &str = include_str!("../rigs/seed/cartpole.urdf");
+pub const SEED_PROFILE: &str = include_str!("../rigs/seed/rig.toml");
+
+/// Gravity used for a bare URDF when none is given.
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
+
+/// Where a rig was loaded from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RigOrigin {
+    Embedded,
+    Directory(PathBuf),
+    Urdf(PathBuf),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rig {
+    pub id: String,
+    pub origin: RigOrigin,
+    pub mechanics: Mechanics,
+    pub gravity_m_s2: f64,
+    /// `None` for a bare URDF: only what needs no hardware can run.
+    pub hardware: Option<HardwareProfile>,
+}
+
+impl Rig {
+    /// The embedded seed rig (the builder's), valid by construction: the
+    /// tests load it.
+    pub fn seed() -> Rig {
+        Rig::from_texts(RigOrigin::Embedded, &embedded_path("rig.toml"), SEED_PROFILE, &embedded_path("cartpole.urdf"), SEED_URDF)
+            .expect("the embedded seed rig must load; its test checks this")
+    }
+
+    /// A rig folder: `DIR/rig.toml` naming its URDF (relative to DIR).
+    pub fn load_dir(dir: &Path) -> Result<Rig, ModelError> {
+        let profile_path = dir.join("rig.toml");
+        let profile_text = read(&profile_path)?;
+        let profile = HardwareProfile::parse(&profile_path, &profile_text)?;
+        let urdf_path = dir.join(&profile.urdf);
+        let urdf_text = read(&urdf_path)?;
+        Rig::assemble(RigOrigin::Directory(dir.to_path_buf()), &profile_path, profile, &urdf_path, &urdf_text)
+    }
+
+    /// A bare URDF: mechanics only, with the given gravity.
+    pub fn from_urdf_file(path: &Path, gravity_m_s2: f64) -> Result<Rig, ModelError> {
+        let mechanics = read_urdf_file(path)?;
+        Ok(Rig { id: mechanics.robot_name.clone(), origin: RigOrigin::Urdf(path.to_path_buf()), mechanics, gravity_m_s2, hardware: None })
+    }
+
+    /// Build from in-memory texts (the embedded rig, tests).
+    pub fn from_texts(origin: RigOrigin, profile_path: &Path, profile_text: &str, urdf_path: &Path, urdf_text: &str) -> Result<Rig, ModelError> {
+        let profile = HardwareProfile::parse(profile_path, profile_text)?;
+        Rig::assemble(origin, profile_path, profile, urdf_path, urdf_text)
+    }
+
+    fn assemble(origin: RigOrigin, profile_path: &Path, profile: HardwareProfile, urdf_path: &Path, urdf_text: &str) -> Result<Rig, ModelError> {
+        let mechanics = parse_urdf(urdf_path, urdf_text)?;
+        let travel = profile.travel_half_m();
+        if (travel - mechanics.travel_half_m).abs() > 1e-4 {
+            return Err(ModelError::Inconsistent { file: profile_path.to_path_buf(), message: format!(
+                "track.length_m − track.cart_width_m gives a usable travel of ±{travel:.4} m, but the prismatic joint '{}' in {} limits the cart to ±{:.4} m: expected them to agree within 0.1 mm",
+                mechanics.cart_joint_name, urdf_path.display(), mechanics.travel_half_m) });
+        }
+        let switch = profile.limit_switch.position_m.value;
+        if switch.abs() > mechanics.travel_half_m + 1e-9 {
+            return Err(ModelError::Inconsistent { file: profile_path.to_path_buf(), message: format!(
+                "limit_switch.position_m = {switch} lies beyond the end of travel ±{} m: expected it within the travel", mechanics.travel_half_m) });
+        }
+        Ok(Rig {
+            id: profile.id.clone(),
+            origin,
+            gravity_m_s2: profile.environment.gravity_m_s2.value,
+            mechanics,
+            hardware: Some(profile),
+        })
+    }
+
+    /// The same rig under another gravity.
+    pub fn with_gravity(mut self, gravity_m_s2: f64) -> Rig {
+        self.gravity_m_s2 = gravity_m_s2;
+        self
+    }
+
+    /// Plain plant parameters for the analytic model.
+    pub fn plant(&self) -> PlantParams {
+        let m = &self.mechanics;
+        PlantParams {
+            cart_mass_kg: m.cart_mass_kg,
+            pendulum_mass_kg: m.pendulum_mass_kg,
+            com_distance_m: m.com_distance_m,
+            inertia_com_kg_m2: m.inertia_com_kg_m2,
+            gravity_m_s2: self.gravity_m_s2,
+            cart_viscous_n_s_m: m.cart_viscous_n_s_m,
+            cart_coulomb_n: m.cart_coulomb_n,
+            pivot_damping_n_m_s_rad: m.pivot_damping_n_m_s_rad,
+            pivot_coulomb_n_m: m.pivot_coulomb_n_m,
+        }
+    }
+
+    /// The identified actuator model ẍ = c·V + d·ẋ that the motor constants
+    /// imply for the bare cart (no friction, no inductance): see
+    /// docs/motor-model.md. `None` without a hardware profile.
+    pub fn actuator_model(&self) -> Option<ActuatorModel> {
+        let h = self.hardware.as_ref()?;
+        let k_t = h.motor.torque_constant_n_m_a.value;
+        let k_e = h.motor.back_emf_v_s_rad.value;
+        let r_ohm = h.motor.resistance_ohm.value;
+        let gear = h.transmission.gear_ratio.value;
+        let r_m = h.transmission.pulley_radius_m.value;
+        let reflected_kg = h.motor.rotor_inertia_kg_m2.value * gear * gear / (r_m * r_m);
+        let mass_kg = self.mechanics.cart_mass_kg + reflected_kg;
+        Some(ActuatorModel {
+            c_m_s2_per_v: gear * k_t / (r_ohm * r_m * mass_kg),
+            d_per_s: -gear * gear * k_t * k_e / (r_ohm * r_m * r_m * mass_kg),
+            reflected_inertia_kg: reflected_kg,
+        })
+    }
+
+    /// A stable hash of every parameter the dynamics depend on, so a gains
+    /// file can say which rig it was designed for (FNV-1a over the values' bits).
+    pub fn fingerprint(&self) -> String {
+        let p = self.plant();
+        let mut h: u64 = 0xcbf29ce484222325;
+        let mut feed = |v: f64| {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        };
+        for v in [
+            p.cart_mass_kg, p.pendulum_mass_kg, p.com_distance_m, p.inertia_com_kg_m2, p.gravity_m_s2,
+            p.cart_viscous_n_s_m, p.cart_coulomb_n, p.pivot_damping_n_m_s_rad, p.pivot_coulomb_n_m,
+        ] {
+            feed(v);
+        }
+        if let Some(a) = self.actuator_model() {
+            feed(a.c_m_s2_per_v);
+            feed(a.d_per_s);
+        }
+        format!("{h:016x}")
+    }
+}
+
+/// ẍ = c·V + d·ẋ for the cart driven by the motor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorModel {
+    pub c_m_s2_per_v: f64,
+    pub d_per_s: f64,
+    /// Rotor inertia seen at the cart through gear and pulley.
+    pub reflected_inertia_kg: f64,
+}
+
+fn read(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path).map_err(|e| ModelError::Io { file: path.to_path_buf(), message: e.to_string() })
+}
