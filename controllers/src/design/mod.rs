@@ -1,0 +1,29 @@
+//! Host-side LQR design (continuous, discrete, sampled-data) and the gains file.
+//!
+//! All matrices are `nalgebra::DMatrix<f64>` (n states, m inputs); every
+//! design gives K for the law u = −Kx and refuses bad input with a
+//! [`DesignError`] instead of panicking.
+//!
+//! * [`continuous_lqr`]: CARE (sign function + Newton–Kleinman).
+//! * [`zoh`]: zero-order-hold discretisation.
+//! * [`discrete_lqr`]: DARE with optional cross term (doubling + Newton–Hewer).
+//! * [`dare_lqr`]: the plain discrete design, `discrete_lqr(zoh(A, B, T), Q, R, None)`.
+//! * [`sampled_data_lqr`]: the continuous cost sampled exactly (Van Loan).
+//! * [`design`]: one entry point selected by [`Method`].
+//! * [`gains_file`]: the TOML gains file.
+
+pub mod discretize;
+pub mod error;
+pub mod gains_file;
+pub mod lqr;
+pub mod riccati;
+mod validate;
+
+pub use discretize::{SampledCost, sampled_cost, zoh};
+pub use error::DesignError;
+pub use gains_file::{GainsFile, GainsFileError, RigStamp};
+pub use lqr::{
+    LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
+};
+pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
+pub use validate::{PSD_TOL, SYMMETRY_TOL};
