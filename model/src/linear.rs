@@ -49,7 +49,8 @@ pub fn linearise(p: &PlantParams, eq: Equilibrium) -> LinearModel {
         ml * ml * g / det, -c0 * ml * bt / det, 0.0, -j * bx / det,
     );
     let b = Vector4::new(0.0, c0 * ml / det, 0.0, j / det);
-    LinearModel { a, b }
+    // Adding +0.0 turns the −0.0 of absent damping terms into 0.0 for printing.
+    LinearModel { a: a.map(|v| v + 0.0), b: b.map(|v| v + 0.0) }
 }
 
 /// A, B by central differences of the nonlinear model (dry friction off),
@@ -107,6 +108,8 @@ pub struct Analysis {
     pub controllability_rank: usize,
     /// Singular values of the controllability matrix [B AB A²B A³B], largest first.
     pub controllability_singular_values: Vec<f64>,
+    /// Why the verdict is what it is, in words.
+    pub reason: String,
 }
 
 /// Real parts within this of zero count as on the imaginary axis.
@@ -128,14 +131,17 @@ pub fn analyse(lin: &LinearModel) -> Analysis {
     eig.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
     let unstable_count = eig.iter().filter(|e| e.re > AXIS_TOL).count();
     let on_axis: Vec<Complex<f64>> = eig.iter().copied().filter(|e| e.re.abs() <= AXIS_TOL).collect();
-    let stability = if unstable_count > 0 {
-        Stability::Unstable
+    let defective: Vec<Complex<f64>> = on_axis.iter().copied().filter(|&l| !semisimple(&lin.a, l, &on_axis)).collect();
+    let (stability, reason) = if unstable_count > 0 {
+        (Stability::Unstable, format!("{unstable_count} eigenvalue(s) with a positive real part"))
     } else if on_axis.is_empty() {
-        Stability::AsymptoticallyStable
-    } else if on_axis.iter().all(|&l| semisimple(&lin.a, l, &on_axis)) {
-        Stability::MarginallyStable
+        (Stability::AsymptoticallyStable, "every eigenvalue has a negative real part".to_string())
+    } else if defective.is_empty() {
+        (Stability::MarginallyStable, format!("{} eigenvalue(s) on the imaginary axis, each with its own eigenvector", on_axis.len()))
     } else {
-        Stability::Unstable
+        (Stability::Unstable, format!(
+            "a repeated eigenvalue at {:.5}{:+.5}i with too few eigenvectors: the state grows linearly (e.g. the cart drifts at constant speed)",
+            defective[0].re, defective[0].im))
     };
     let ctrb = controllability_matrix(lin);
     let sv = ctrb.clone().svd(false, false).singular_values;
@@ -143,7 +149,7 @@ pub fn analyse(lin: &LinearModel) -> Analysis {
     svs.sort_by(|a, b| b.total_cmp(a));
     let tol = svs.first().copied().unwrap_or(0.0) * 4.0 * f64::EPSILON * 1e3;
     let rank = svs.iter().filter(|&&s| s > tol).count();
-    Analysis { eigenvalues: eig, stability, unstable_count, controllability_rank: rank, controllability_singular_values: svs }
+    Analysis { eigenvalues: eig, stability, unstable_count, controllability_rank: rank, controllability_singular_values: svs, reason }
 }
 
 /// Whether eigenvalue `l` has as many eigenvectors as its multiplicity.

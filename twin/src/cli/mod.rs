@@ -1,0 +1,66 @@
+//! Subcommands of `twin`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use model::Rig;
+
+mod model_cmd;
+
+#[derive(Parser, Debug)]
+#[command(name = "twin", version, about = "Digital twin of a self-balancing cart-pole: model, design, simulate, validate")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Print the rig's parameters, its linearisation about the upright, eigenvalues,
+    /// stability and controllability.
+    Model(model_cmd::ModelArgs),
+}
+
+/// Which rig to load: the embedded seed rig unless told otherwise.
+#[derive(Args, Debug, Clone)]
+pub struct RigArgs {
+    /// A rig folder holding rig.toml and the URDF it names.
+    #[arg(long, value_name = "DIR", conflicts_with = "urdf")]
+    pub rig: Option<PathBuf>,
+    /// A bare URDF file (no hardware profile; gravity 9.81 unless --gravity).
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// Override gravity, m/s².
+    #[arg(long, value_name = "G", value_parser = parse_gravity)]
+    pub gravity: Option<f64>,
+}
+
+fn parse_gravity(s: &str) -> Result<f64, String> {
+    let g: f64 = s.parse().map_err(|_| format!("'{s}' is not a number: expected gravity in m/s², e.g. 9.81"))?;
+    if g.is_finite() && g > 0.0 {
+        Ok(g)
+    } else {
+        Err(format!("{g}: expected gravity > 0 m/s²"))
+    }
+}
+
+impl RigArgs {
+    pub fn load(&self) -> Result<Rig, String> {
+        let rig = match (&self.rig, &self.urdf) {
+            (Some(dir), _) => Rig::load_dir(dir).map_err(|e| e.to_string())?,
+            (None, Some(file)) => Rig::from_urdf_file(file, model::rig::STANDARD_GRAVITY_M_S2).map_err(|e| e.to_string())?,
+            (None, None) => Rig::seed(),
+        };
+        Ok(match self.gravity {
+            Some(g) => rig.with_gravity(g),
+            None => rig,
+        })
+    }
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode, String> {
+    match cli.command {
+        Command::Model(a) => model_cmd::run(&a),
+    }
+}
