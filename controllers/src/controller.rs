@@ -1,0 +1,121 @@
+//! The one call per control period that the firmware's main loop and the
+//! twin both make: counts and the switch in, a signed duty out.
+
+use crate::actuator::{clamp_duty, force_to_duty};
+use crate::config::ControllerConfig;
+use crate::estimator::{StateEstimate, VelocityEstimator};
+use crate::lqr::lqr_force_n;
+use crate::supervisor::{Command, Event, Mode, Supervisor};
+
+/// Everything the firmware reads from the board each period.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BoardInputs {
+    /// Cart encoder counter (x2 decoding), as accumulated by the ISR.
+    pub cart_counts: i32,
+    /// Pendulum encoder counter (x2 decoding), as accumulated by the ISR.
+    pub pendulum_counts: i32,
+    /// D6 HIGH: the switch at the motor end (x = +half-travel) is closed.
+    pub limit_switch_pressed: bool,
+}
+
+/// Everything one step decides.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput {
+    /// Signed PWM duty; positive pushes the cart toward +x. Always within
+    /// ±cap, and 0 whenever the mode is Killed.
+    pub duty: i16,
+    /// The mode after this step.
+    pub mode: Mode,
+    /// The transition or kill that happened in this step, if any.
+    pub event: Option<Event>,
+    /// θ, x from the counts and zeros after this step; velocities from the
+    /// configured estimator.
+    pub estimate: StateEstimate,
+    /// The saturated LQR force in Running, 0 otherwise.
+    pub force_n: f32,
+}
+
+/// Supervisor, estimators and control law; small and `Copy`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Controller {
+    config: ControllerConfig,
+    supervisor: Supervisor,
+    theta_estimator: VelocityEstimator,
+    x_estimator: VelocityEstimator,
+    /// False until the first step has filled the estimators.
+    primed: bool,
+}
+
+impl Controller {
+    /// Power-up: starts in Homing.
+    pub const fn new(config: ControllerConfig) -> Self {
+        Self::with_supervisor(config, Supervisor::new())
+    }
+
+    /// Starts directly in Running, for scenarios that begin balancing: x = 0
+    /// at `cart_zero_counts` (the track centre), θ = 0 at
+    /// `pendulum_zero_counts` (the true upright). Kill rules still apply.
+    pub const fn new_running(config: ControllerConfig, cart_zero_counts: i32, pendulum_zero_counts: i32) -> Self {
+        Self::with_supervisor(config, Supervisor::new_running(cart_zero_counts, pendulum_zero_counts))
+    }
+
+    const fn with_supervisor(config: ControllerConfig, supervisor: Supervisor) -> Self {
+        Self {
+            config,
+            supervisor,
+            theta_estimator: VelocityEstimator::new(config.velocity_estimator),
+            x_estimator: VelocityEstimator::new(config.velocity_estimator),
+            primed: false,
+        }
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.supervisor.mode()
+    }
+
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.supervisor
+    }
+
+    /// One control period. `now_us` is the caller's micros() (it may wrap).
+    pub fn step(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
+        let config = &self.config;
+        let supervised = self.supervisor.step(&inputs, now_us, config);
+
+        // Positions with the zeros as they are after this step's transition.
+        let zeros = self.supervisor.zeros();
+        let theta_rad = zeros.theta_rad(inputs.pendulum_counts, config);
+        let x_m = zeros.x_m(inputs.cart_counts, config);
+
+        // A zero shift is a jump in the measured position, not motion: start
+        // the estimators again there (the seed refills its buffers).
+        let (theta_dot_rad_s, x_dot_m_s) = if !self.primed || supervised.zeros_changed {
+            self.theta_estimator.refill(theta_rad, now_us);
+            self.x_estimator.refill(x_m, now_us);
+            self.primed = true;
+            (self.theta_estimator.velocity(), self.x_estimator.velocity())
+        } else {
+            (
+                self.theta_estimator.update(theta_rad, now_us),
+                self.x_estimator.update(x_m, now_us),
+            )
+        };
+        let estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
+
+        let (duty, force_n) = match supervised.command {
+            Command::Balance => {
+                let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
+                (force_to_duty(force_n, x_dot_m_s, config), force_n)
+            }
+            Command::Duty(duty) => (clamp_duty(duty, config), 0.0),
+        };
+        // Belt and braces: a killed controller never drives the motor.
+        let duty = if supervised.mode.is_killed() { 0 } else { duty };
+
+        StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n }
+    }
+}

@@ -1,0 +1,250 @@
+//! Velocity estimation from quantised, time-stamped positions.
+//!
+//! Positions arrive once per control period as exact multiples of the count
+//! size (θ: 6.136 mrad, x: 59.2 µm on the seed rig) with `now_us` from
+//! micros(). Quantisation is the dominant noise: uniform, σ = q/√12 per sample
+//! (1.77 mrad for θ), white-ish when the signal moves more than a count or so
+//! between samples. Time differences use `wrapping_sub`, so the 71.6 min wrap
+//! of micros() is invisible as long as one gap is below it.
+//!
+//! The figures quoted below are for θ, q = 6.136 mrad, T = 2 ms; the numbers
+//! from the synthetic test (1 Hz, 0.2 rad sinusoid) are in
+//! `tests/core_estimator.rs`.
+
+use crate::config::VelocityEstimatorKind;
+
+/// The controller's estimate of the state (θ, θ̇, x, ẋ).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StateEstimate {
+    pub theta_rad: f32,
+    pub theta_dot_rad_s: f32,
+    pub x_m: f32,
+    pub x_dot_m_s: f32,
+}
+
+/// Number of samples the seed's backward difference spans (9 intervals).
+pub const BACKWARD_DIFFERENCE_SAMPLES: usize = 10;
+
+/// Microseconds → seconds. Division by the exactly representable 1e6 (not a
+/// multiplication by the inexact 1e-6) keeps the one rounding IEEE-defined.
+#[inline]
+fn us_to_s(dt_us: u32) -> f32 {
+    dt_us as f32 / 1_000_000.0
+}
+
+/// The seed firmware's estimator: (newest − oldest) / (t_newest − t_oldest)
+/// over the last 10 samples.
+///
+/// Lag: a boxcar of 9 intervals delays the estimate by half its span, 9 ms
+/// at 2 ms (0.057 rad of phase at 1 Hz). Noise: the output is quantised in
+/// steps of q/18 ms = 0.34 rad/s for θ; with white quantisation noise its
+/// standard deviation is √2·σ/18 ms ≈ 79·σ ≈ 0.14 rad/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BackwardDifference {
+    positions: [f32; BACKWARD_DIFFERENCE_SAMPLES],
+    times_us: [u32; BACKWARD_DIFFERENCE_SAMPLES],
+    /// Index of the newest sample; always < BACKWARD_DIFFERENCE_SAMPLES.
+    newest: usize,
+    velocity: f32,
+}
+
+impl BackwardDifference {
+    pub const fn new() -> Self {
+        Self {
+            positions: [0.0; BACKWARD_DIFFERENCE_SAMPLES],
+            times_us: [0; BACKWARD_DIFFERENCE_SAMPLES],
+            newest: 0,
+            velocity: 0.0,
+        }
+    }
+
+    /// Fills the whole buffer with one sample (velocity 0), as the seed does
+    /// after a zero shift so the jump is not seen as motion.
+    pub fn refill(&mut self, position: f32, now_us: u32) {
+        self.positions = [position; BACKWARD_DIFFERENCE_SAMPLES];
+        self.times_us = [now_us; BACKWARD_DIFFERENCE_SAMPLES];
+        self.newest = 0;
+        self.velocity = 0.0;
+    }
+
+    /// Adds a sample (overwriting the oldest) and returns the new estimate.
+    pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
+        // `% N` keeps every index in bounds, so no panic path is generated.
+        let slot = (self.newest + 1) % BACKWARD_DIFFERENCE_SAMPLES;
+        self.positions[slot] = position;
+        self.times_us[slot] = now_us;
+        self.newest = slot;
+        let oldest = (slot + 1) % BACKWARD_DIFFERENCE_SAMPLES;
+        let dt_us = now_us.wrapping_sub(self.times_us[oldest]);
+        // Right after a refill the span can be 0: keep the last estimate
+        // rather than divide by zero.
+        if dt_us != 0 {
+            let v = (position - self.positions[oldest]) / us_to_s(dt_us);
+            if v.is_finite() {
+                self.velocity = v;
+            }
+        }
+        self.velocity
+    }
+
+    pub fn velocity(&self) -> f32 {
+        self.velocity
+    }
+}
+
+impl Default for BackwardDifference {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Gains of the α-β-γ tracking filter. The update per sample, with r the
+/// innovation z − x̂⁻ and dt the measured interval, is
+/// x̂ += α·r, v̂ += β/dt·r, â += 2γ/dt²·r.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackingGains {
+    pub alpha: f32,
+    pub beta: f32,
+    pub gamma: f32,
+}
+
+/// The seed's bandwidth for the tracking filter: triple pole at 60 rad/s.
+pub const TRACKING_SEED_BANDWIDTH_RAD_S: f32 = 60.0;
+
+impl TrackingGains {
+    /// Places all three closed-loop poles of the filter at z = `pole`.
+    ///
+    /// The filter's characteristic polynomial is
+    /// z³ + (α+β+γ−3)z² + (3−2α−β+γ)z + (α−1); matching (z − p)³ gives
+    /// α = 1 − p³, β = 1.5(1−p)²(1+p), γ = 0.5(1−p)³. A triple real pole gives
+    /// a critically damped, overshoot-free response to steps in the signal.
+    pub const fn triple_pole(pole: f32) -> Self {
+        let q = 1.0 - pole;
+        Self {
+            alpha: 1.0 - pole * pole * pole,
+            beta: 1.5 * q * q * (1.0 + pole),
+            gamma: 0.5 * q * q * q,
+        }
+    }
+
+    /// Triple pole at s = −ω (z = e^(−ω·T)).
+    pub fn from_bandwidth(bandwidth_rad_s: f32, period_s: f32) -> Self {
+        Self::triple_pole(libm::expf(-bandwidth_rad_s * period_s))
+    }
+
+    /// 60 rad/s at 2 ms: z = e^(−0.12) = 0.88692044 (written out so this can
+    /// be a `const`; equal to `from_bandwidth(60.0, 0.002)` up to rounding).
+    pub const SEED_2MS: Self = Self::triple_pole(0.886_920_4);
+}
+
+/// A steady-state α-β-γ tracking filter (the fixed-gain Kalman filter of a
+/// constant-acceleration model), using the measured interval each step.
+///
+/// Its velocity follows the true velocity through
+/// (3ω²s + ω³)/(s + ω)³, which has no first-order lag: the error on a
+/// sinusoid of frequency f is ≈ 3(2πf/ω)² of its amplitude (3.3 % at 1 Hz
+/// with ω = 60 rad/s) instead of the boxcar's 2πf·9 ms (5.7 %). Its white
+/// noise gain is √(1.75·ω³·T)·σ ≈ 27·σ ≈ 0.05 rad/s at ω = 60 rad/s, against
+/// the boxcar's 79·σ. It reacts to a step in the measured position with a
+/// velocity transient that settles in ≈ 5/ω (≈ 80 ms), so the controller
+/// refills it at every zero shift.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackingFilter {
+    gains: TrackingGains,
+    position: f32,
+    velocity: f32,
+    acceleration: f32,
+    last_us: u32,
+}
+
+impl TrackingFilter {
+    pub const fn new(gains: TrackingGains) -> Self {
+        Self { gains, position: 0.0, velocity: 0.0, acceleration: 0.0, last_us: 0 }
+    }
+
+    /// Restarts at rest at `position`.
+    pub fn refill(&mut self, position: f32, now_us: u32) {
+        self.position = position;
+        self.velocity = 0.0;
+        self.acceleration = 0.0;
+        self.last_us = now_us;
+    }
+
+    /// Predicts to `now_us`, corrects with the measured `position` and returns
+    /// the velocity estimate.
+    pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
+        let dt_us = now_us.wrapping_sub(self.last_us);
+        if dt_us == 0 {
+            return self.velocity;
+        }
+        let dt_s = us_to_s(dt_us);
+        let predicted_position =
+            self.position + self.velocity * dt_s + 0.5 * self.acceleration * dt_s * dt_s;
+        let predicted_velocity = self.velocity + self.acceleration * dt_s;
+        let innovation = position - predicted_position;
+        let new_position = predicted_position + self.gains.alpha * innovation;
+        let new_velocity = predicted_velocity + self.gains.beta * innovation / dt_s;
+        let new_acceleration =
+            self.acceleration + 2.0 * self.gains.gamma * innovation / (dt_s * dt_s);
+        if new_position.is_finite() && new_velocity.is_finite() && new_acceleration.is_finite() {
+            self.position = new_position;
+            self.velocity = new_velocity;
+            self.acceleration = new_acceleration;
+            self.last_us = now_us;
+        } else {
+            // A non-finite input or a pathological gap: start again at rest
+            // rather than let NaN reach the control law.
+            let restart = if position.is_finite() { position } else { 0.0 };
+            self.refill(restart, now_us);
+        }
+        self.velocity
+    }
+
+    pub fn velocity(&self) -> f32 {
+        self.velocity
+    }
+
+    /// The filter's smoothed position (the controller uses the raw one).
+    pub fn position(&self) -> f32 {
+        self.position
+    }
+}
+
+/// Either estimator behind one interface, chosen by the configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum VelocityEstimator {
+    BackwardDifference(BackwardDifference),
+    Tracking(TrackingFilter),
+}
+
+impl VelocityEstimator {
+    pub const fn new(kind: VelocityEstimatorKind) -> Self {
+        match kind {
+            VelocityEstimatorKind::BackwardDifference => {
+                Self::BackwardDifference(BackwardDifference::new())
+            }
+            VelocityEstimatorKind::Tracking(gains) => Self::Tracking(TrackingFilter::new(gains)),
+        }
+    }
+
+    pub fn refill(&mut self, position: f32, now_us: u32) {
+        match self {
+            Self::BackwardDifference(e) => e.refill(position, now_us),
+            Self::Tracking(e) => e.refill(position, now_us),
+        }
+    }
+
+    pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
+        match self {
+            Self::BackwardDifference(e) => e.update(position, now_us),
+            Self::Tracking(e) => e.update(position, now_us),
+        }
+    }
+
+    pub fn velocity(&self) -> f32 {
+        match self {
+            Self::BackwardDifference(e) => e.velocity(),
+            Self::Tracking(e) => e.velocity(),
+        }
+    }
+}

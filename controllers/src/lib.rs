@@ -1,0 +1,22 @@
+//! Firmware logic shared, bit for bit, by the AVR firmware and the twin.
+//!
+//! The core is `no_std`, allocation-free and `f32`, with every math function
+//! from `libm` and no `mul_add`, so the host and the ATmega328P compute the
+//! same bits. Host-only gain design lives behind the `design` feature.
+#![cfg_attr(not(feature = "std"), no_std)]
+
+#[cfg(feature = "design")]
+pub mod design;
+
+pub mod actuator;
+pub mod config;
+pub mod controller;
+pub mod encoder;
+pub mod estimator;
+pub mod lqr;
+pub mod supervisor;
+
+pub use config::{ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use controller::{BoardInputs, Controller, StepOutput};
+pub use estimator::StateEstimate;
+pub use supervisor::{Event, KillReason, Mode};

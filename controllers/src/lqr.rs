@@ -1,0 +1,39 @@
+//! The state-feedback law F = −K·(θ, θ̇, x − x_ref, ẋ).
+
+use crate::config::Gains;
+use crate::estimator::StateEstimate;
+
+/// Clamps a force to ±`limit_n`; NaN (and a NaN or negative limit) gives 0 so
+/// a bad estimate can never become a full-scale command.
+#[inline]
+pub fn saturate_force_n(force_n: f32, limit_n: f32) -> f32 {
+    if force_n.is_nan() || limit_n.is_nan() || limit_n < 0.0 {
+        return 0.0;
+    }
+    if force_n > limit_n {
+        limit_n
+    } else if force_n < -limit_n {
+        -limit_n
+    } else {
+        force_n
+    }
+}
+
+/// Unsaturated LQR force in newtons. The sum runs in a fixed order, left to
+/// right, with separate multiplies (no fused multiply-add) so host and AVR
+/// round identically.
+#[inline]
+pub fn lqr_force_raw_n(gains: &Gains, state: &StateEstimate) -> f32 {
+    let [k_theta, k_theta_dot, k_x, k_x_dot] = gains.k;
+    let feedback = k_theta * state.theta_rad
+        + k_theta_dot * state.theta_dot_rad_s
+        + k_x * (state.x_m - gains.x_ref_m)
+        + k_x_dot * state.x_dot_m_s;
+    -feedback
+}
+
+/// LQR force saturated to ±`force_limit_n`.
+#[inline]
+pub fn lqr_force_n(gains: &Gains, state: &StateEstimate, force_limit_n: f32) -> f32 {
+    saturate_force_n(lqr_force_raw_n(gains, state), force_limit_n)
+}
