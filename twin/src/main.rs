@@ -4,11 +4,9 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-mod cli;
-
 fn main() -> ExitCode {
-    let args = cli::Cli::parse();
-    match cli::run(args) {
+    let args = twin::cli::Cli::parse();
+    match twin::cli::run(args) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");

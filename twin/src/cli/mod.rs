@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use model::Rig;
 
-mod model_cmd;
+pub mod lqr_cmd;
+pub mod model_cmd;
 
 #[derive(Parser, Debug)]
 #[command(name = "twin", version, about = "Digital twin of a self-balancing cart-pole: model, design, simulate, validate")]
@@ -20,6 +21,8 @@ pub enum Command {
     /// Print the rig's parameters, its linearisation about the upright, eigenvalues,
     /// stability and controllability.
     Model(model_cmd::ModelArgs),
+    /// Design LQR gains (continuous, discrete or sampled-data) and write a gains file.
+    Lqr(lqr_cmd::LqrArgs),
 }
 
 /// Which rig to load: the embedded seed rig unless told otherwise.
@@ -62,5 +65,6 @@ impl RigArgs {
 pub fn run(cli: Cli) -> Result<ExitCode, String> {
     match cli.command {
         Command::Model(a) => model_cmd::run(&a),
+        Command::Lqr(a) => lqr_cmd::run(&a),
     }
 }

@@ -1,0 +1,6 @@
+//! The cart-pole digital twin: the rig's model and LQR design from the
+//! command line, and (as it grows) the rapier2d plant, actuator, sensors and
+//! the deterministic control loop.
+
+pub mod cli;
+pub mod gains;
