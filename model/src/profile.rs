@@ -289,6 +289,29 @@ pub struct HardwareProfile {
     pub safety: Safety,
 }
 
+/// A TOML or serde error: its place, the dotted path of the table or key it
+/// concerns, and the message (a missing key also says what was expected).
+fn toml_error(file: &Path, text: &str, e: &toml::de::Error) -> ModelError {
+    let pos = e.span().map(|s| TextPos::of_offset(text, s.start));
+    // toml keeps the key path private; its Display shows it ("in `a.b`")
+    // when there is no input to quote.
+    let mut bare = e.clone();
+    bare.set_input(None);
+    let shown = bare.to_string();
+    let key = shown
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("in `").and_then(|r| r.strip_suffix('`')))
+        .unwrap_or("")
+        .to_string();
+    let mut message = e.message().trim().to_string();
+    if let Some(field) = message.strip_prefix("missing field `").and_then(|r| r.strip_suffix('`')) {
+        let full = if key.is_empty() { field.to_string() } else { format!("{key}.{field}") };
+        message = format!("{message}: expected `{full}` here");
+    }
+    ModelError::Profile { file: file.to_path_buf(), pos, key, message }
+}
+
 /// What a parameter's value must satisfy.
 #[derive(Clone, Copy)]
 enum Rule {
@@ -355,10 +378,7 @@ impl Checker<'_> {
 impl HardwareProfile {
     /// Parse and validate `rig.toml` text; `file` names it in errors.
     pub fn parse(file: &Path, text: &str) -> Result<HardwareProfile, ModelError> {
-        let profile: HardwareProfile = toml::from_str(text).map_err(|e| {
-            let pos = e.span().map(|s| TextPos::of_offset(text, s.start));
-            ModelError::Profile { file: file.to_path_buf(), pos, key: String::new(), message: e.message().trim().to_string() }
-        })?;
+        let profile: HardwareProfile = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
         profile.validate(&Checker { file, text })?;
         Ok(profile)
     }
@@ -366,7 +386,14 @@ impl HardwareProfile {
     fn validate(&self, c: &Checker) -> Result<(), ModelError> {
         use Rule::*;
         if self.schema != 1 {
-            return Err(c.fail(&(0..0), "schema", format!("schema = {}: expected 1", self.schema)));
+            // `schema` is a plain number in the public struct; read its span
+            // from the text so the error can point at it.
+            #[derive(Deserialize)]
+            struct SchemaSpan {
+                schema: Spanned<u32>,
+            }
+            let span = toml::from_str::<SchemaSpan>(c.text).map(|s| s.schema.span()).unwrap_or(0..0);
+            return Err(c.fail(&span, "schema", format!("schema = {}: expected 1", self.schema)));
         }
         let t = &self.urdf_tolerances;
         for (k, v) in [

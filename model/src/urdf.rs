@@ -73,6 +73,9 @@ struct XmlFacts {
 struct XmlLink {
     pos: TextPos,
     has_inertial: bool,
+    /// `<inertial><mass>` and `<inertial><inertia>`, to point at a bad value.
+    mass_pos: Option<TextPos>,
+    inertia_pos: Option<TextPos>,
 }
 
 struct XmlJoint {
@@ -80,6 +83,7 @@ struct XmlJoint {
     has_limit: bool,
     limit_pos: Option<TextPos>,
     axis_pos: Option<TextPos>,
+    dynamics_pos: Option<TextPos>,
 }
 
 fn err(file: &Path, pos: Option<TextPos>, element: impl Into<String>, message: impl Into<String>) -> ModelError {
@@ -111,8 +115,15 @@ fn scan_xml(file: &Path, text: &str) -> Result<XmlFacts, ModelError> {
                 let Some(name) = child.attribute("name") else {
                     return Err(err(file, Some(pos_of(child)), "<link>", "expected a name attribute"));
                 };
-                let has_inertial = child.children().any(|n| n.has_tag_name("inertial"));
-                if links.insert(name.to_string(), XmlLink { pos: pos_of(child), has_inertial }).is_some() {
+                let inertial = child.children().find(|n| n.has_tag_name("inertial"));
+                let part = |tag: &str| inertial.and_then(|i| i.children().find(|n| n.has_tag_name(tag))).map(pos_of);
+                let facts = XmlLink {
+                    pos: pos_of(child),
+                    has_inertial: inertial.is_some(),
+                    mass_pos: part("mass"),
+                    inertia_pos: part("inertia"),
+                };
+                if links.insert(name.to_string(), facts).is_some() {
                     return Err(err(file, Some(pos_of(child)), format!("link '{name}'"), "expected unique link names; this name is used twice"));
                 }
             }
@@ -122,11 +133,13 @@ fn scan_xml(file: &Path, text: &str) -> Result<XmlFacts, ModelError> {
                 };
                 let limit = child.children().find(|n| n.has_tag_name("limit"));
                 let axis = child.children().find(|n| n.has_tag_name("axis"));
+                let dynamics = child.children().find(|n| n.has_tag_name("dynamics"));
                 let facts = XmlJoint {
                     pos: pos_of(child),
                     has_limit: limit.is_some(),
                     limit_pos: limit.map(pos_of),
                     axis_pos: axis.map(pos_of),
+                    dynamics_pos: dynamics.map(pos_of),
                 };
                 if joints.insert(name.to_string(), facts).is_some() {
                     return Err(err(file, Some(pos_of(child)), format!("joint '{name}'"), "expected unique joint names; this name is used twice"));
@@ -312,6 +325,9 @@ pub fn parse_urdf(file: &Path, text: &str) -> Result<Mechanics, ModelError> {
     }
     let sign_x = axis_world.x.signum();
     let cart_joint = JointMap { sign: sign_x, offset: -sign_x * 0.5 * (lower + upper) };
+    // The track centre (physical x = 0) in the world: the cart joint frame
+    // moved to the middle of the limits along the joint axis.
+    let track_centre = slider_frame.pos + axis_world * (0.5 * (lower + upper));
     let effort = slider.limit.effort;
     if !(effort.is_finite() && effort >= 0.0) {
         return Err(err(file, slider_facts.limit_pos, format!("joint '{}' <limit effort>", slider.name), format!(
@@ -352,12 +368,12 @@ pub fn parse_urdf(file: &Path, text: &str) -> Result<Mechanics, ModelError> {
         }
         let m = link.inertial.mass.value;
         if !(m.is_finite() && m > 0.0) {
-            return Err(err(file, Some(lf.pos), format!("link '{}' <mass>", link.name), format!("mass = {m}: expected a positive mass in kg")));
+            return Err(err(file, lf.mass_pos.or(Some(lf.pos)), format!("link '{}' <mass>", link.name), format!("mass = {m}: expected a positive mass in kg")));
         }
         let i = &link.inertial.inertia;
         for (n, v) in [("ixx", i.ixx), ("iyy", i.iyy), ("izz", i.izz)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(err(file, Some(lf.pos), format!("link '{}' <inertia {n}>", link.name), format!("{n} = {v}: expected a moment of inertia ≥ 0 in kg·m²")));
+                return Err(err(file, lf.inertia_pos.or(Some(lf.pos)), format!("link '{}' <inertia {n}>", link.name), format!("{n} = {v}: expected a moment of inertia ≥ 0 in kg·m²")));
             }
         }
         let com = frames[link.name.as_str()].compose(&link.inertial.origin).pos;
@@ -392,14 +408,19 @@ pub fn parse_urdf(file: &Path, text: &str) -> Result<Mechanics, ModelError> {
     }
     // θ of the zero configuration, then how a hinge rotation moves θ: a
     // rotation about world +y swings an upright bob toward +x, i.e. θ falls.
-    let theta0 = (-rel.x).atan2(rel.z);
+    // atan2 gives −π for a bob hanging straight down (−0.0 in x): report
+    // θ0 in (−π, π] so "hanging down" is always +π.
+    let mut theta0 = (-rel.x).atan2(rel.z);
+    if theta0 <= -std::f64::consts::PI {
+        theta0 += 2.0 * std::f64::consts::PI;
+    }
     let pendulum_joint = JointMap { sign: -sign_y, offset: theta0 };
 
     // Cart-frame quantities are relative to where the cart sits at q = 0.
     let cart_origin = slider_frame.pos;
     let pivot_in_cart = pivot - cart_origin;
 
-    let ctx = GeometryCtx { robot: &robot, frames: &frames, body_of: &body_of, cart_origin, pivot, theta0 };
+    let ctx = GeometryCtx { robot: &robot, frames: &frames, body_of: &body_of, track_centre, cart_origin, pivot, theta0 };
     let geometry = ctx.collect();
 
     Ok(Mechanics {
@@ -436,7 +457,7 @@ fn dynamics_of(file: &Path, joint: &urdf_rs::Joint, facts: &XmlJoint) -> Result<
     let Some(d) = &joint.dynamics else { return Ok((0.0, 0.0)) };
     for (n, v) in [("damping", d.damping), ("friction", d.friction)] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(err(file, Some(facts.pos), format!("joint '{}' <dynamics {n}>", joint.name), format!("{n} = {v}: expected a value ≥ 0")));
+            return Err(err(file, facts.dynamics_pos.or(Some(facts.pos)), format!("joint '{}' <dynamics {n}>", joint.name), format!("{n} = {v}: expected a value ≥ 0")));
         }
     }
     Ok((d.damping, d.friction))
@@ -446,6 +467,8 @@ struct GeometryCtx<'a> {
     robot: &'a urdf_rs::Robot,
     frames: &'a HashMap<&'a str, Frame>,
     body_of: &'a HashMap<&'a str, Body>,
+    /// Where physical x = 0 lies: the origin of the fixed geometry.
+    track_centre: Vector3<f64>,
     cart_origin: Vector3<f64>,
     pivot: Vector3<f64>,
     theta0: f64,
@@ -537,7 +560,7 @@ impl GeometryCtx<'_> {
             urdf_rs::Geometry::Mesh { .. } => return None,
         };
         let (x, y, angle) = match body {
-            Body::Fixed => (f.pos.x, f.pos.z, angle),
+            Body::Fixed => (f.pos.x - self.track_centre.x, f.pos.z - self.track_centre.z, angle),
             Body::Cart => (f.pos.x - self.cart_origin.x, f.pos.z - self.cart_origin.z, angle),
             Body::Pendulum => {
                 // Undo the zero configuration's θ0 so the frame reads θ = 0 upright.
