@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Build the Arduino Uno firmware and check it fits: flash ≤ 31.5 KB (the Uno's
+# bootloader keeps 0.5 KB of the 32 KB), static RAM (.data + .bss) ≤ 1.5 KB of
+# the 2 KB, leaving the rest to the stack.
+#
+# Needs Debian's rustc-web, cargo-web, rust-web-src and gcc-avr, avr-libc,
+# binutils-avr (the README lists the apt line), or a rustup nightly with
+# rust-src (set CARGO=cargo and drop the rustc line in .cargo/config.toml).
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here"
+cargo_bin=${CARGO_AVR:-/usr/bin/cargo}
+if ! command -v "$cargo_bin" >/dev/null; then
+  echo "firmware build: $cargo_bin not found; install rustc-web cargo-web rust-web-src (see README)" >&2
+  exit 2
+fi
+# rustup's proxies set RUSTC/RUSTUP_TOOLCHAIN for child processes; the AVR
+# build must use the compiler that matches the library source it builds.
+env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "$cargo_bin" build --release "$@"
+elf="$here/target/avr-none/release/firmware-avr.elf"
+[ -f "$elf" ] || { echo "firmware build: $elf was not produced" >&2; exit 1; }
+
+read -r text data bss _ < <(avr-size "$elf" | awk 'NR==2 {print $1, $2, $3, $4}')
+flash=$((text + data))
+ram=$((data + bss))
+flash_budget=$((31 * 1024 + 512))
+ram_budget=1536
+avr-size "$elf"
+awk -v f="$flash" -v fb="$flash_budget" -v r="$ram" -v rb="$ram_budget" 'BEGIN {
+  printf "flash: %d bytes of %d (%.1f %%)\nstatic RAM: %d bytes of %d (%.1f %%)\n", f, fb, 100 * f / fb, r, rb, 100 * r / rb }'
+fail=0
+if [ "$flash" -gt "$flash_budget" ]; then echo "FAIL: flash over budget" >&2; fail=1; fi
+if [ "$ram" -gt "$ram_budget" ]; then echo "FAIL: static RAM over budget" >&2; fail=1; fi
+exit $fail
