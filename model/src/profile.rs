@@ -274,6 +274,9 @@ pub struct HardwareProfile {
     pub description: String,
     /// The URDF file, relative to the profile's folder.
     pub urdf: String,
+    /// The rig's default gains file, relative to the profile's folder.
+    #[serde(default)]
+    pub gains: Option<String>,
     pub environment: Environment,
     pub urdf_tolerances: UrdfTolerances,
     pub supply: Supply,

@@ -11,6 +11,7 @@ use crate::urdf::{Mechanics, embedded_path, parse_urdf, read_urdf_file};
 /// The embedded default rig's files, compiled into the binary.
 pub const SEED_URDF: &str = include_str!("../rigs/seed/cartpole.urdf");
 pub const SEED_PROFILE: &str = include_str!("../rigs/seed/rig.toml");
+pub const SEED_GAINS: &str = include_str!("../rigs/seed/gains.toml");
 
 /// Gravity used for a bare URDF when none is given.
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
@@ -31,14 +32,20 @@ pub struct Rig {
     pub gravity_m_s2: f64,
     /// `None` for a bare URDF: only what needs no hardware can run.
     pub hardware: Option<HardwareProfile>,
+    /// The rig's default gains file (path for messages, text), when its
+    /// profile names one. Parsed by whoever needs gains (model does not
+    /// depend on the controller crate).
+    pub default_gains: Option<(PathBuf, String)>,
 }
 
 impl Rig {
     /// The embedded seed rig (the builder's), valid by construction: the
     /// tests load it.
     pub fn seed() -> Rig {
-        Rig::from_texts(RigOrigin::Embedded, &embedded_path("rig.toml"), SEED_PROFILE, &embedded_path("cartpole.urdf"), SEED_URDF)
-            .expect("the embedded seed rig must load; its test checks this")
+        let mut rig = Rig::from_texts(RigOrigin::Embedded, &embedded_path("rig.toml"), SEED_PROFILE, &embedded_path("cartpole.urdf"), SEED_URDF)
+            .expect("the embedded seed rig must load; its test checks this");
+        rig.default_gains = Some((embedded_path("gains.toml"), SEED_GAINS.to_string()));
+        rig
     }
 
     /// A rig folder: `DIR/rig.toml` naming its URDF (relative to DIR).
@@ -48,13 +55,23 @@ impl Rig {
         let profile = HardwareProfile::parse(&profile_path, &profile_text)?;
         let urdf_path = dir.join(&profile.urdf);
         let urdf_text = read(&urdf_path)?;
-        Rig::assemble(RigOrigin::Directory(dir.to_path_buf()), &profile_path, profile, &urdf_path, &urdf_text)
+        let gains = match &profile.gains {
+            Some(g) => {
+                let path = dir.join(g);
+                let text = read(&path)?;
+                Some((path, text))
+            }
+            None => None,
+        };
+        let mut rig = Rig::assemble(RigOrigin::Directory(dir.to_path_buf()), &profile_path, profile, &urdf_path, &urdf_text)?;
+        rig.default_gains = gains;
+        Ok(rig)
     }
 
     /// A bare URDF: mechanics only, with the given gravity.
     pub fn from_urdf_file(path: &Path, gravity_m_s2: f64) -> Result<Rig, ModelError> {
         let mechanics = read_urdf_file(path)?;
-        Ok(Rig { id: mechanics.robot_name.clone(), origin: RigOrigin::Urdf(path.to_path_buf()), mechanics, gravity_m_s2, hardware: None })
+        Ok(Rig { id: mechanics.robot_name.clone(), origin: RigOrigin::Urdf(path.to_path_buf()), mechanics, gravity_m_s2, hardware: None, default_gains: None })
     }
 
     /// Build from in-memory texts (the embedded rig, tests).
@@ -82,6 +99,7 @@ impl Rig {
             gravity_m_s2: profile.environment.gravity_m_s2.value,
             mechanics,
             hardware: Some(profile),
+            default_gains: None,
         })
     }
 

@@ -123,3 +123,16 @@ fn lqr_rejects_bad_weights_with_exit_code_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--period"));
 }
+
+#[test]
+fn the_seed_rigs_gains_file_is_what_the_design_gives_today() {
+    // The firmware build and the twin both read this file; it must be the
+    // tool's output, never a hand edit that drifts from the rig.
+    let text = std::fs::read_to_string(workspace_tests::repo_root().join("model/rigs/seed/gains.toml")).unwrap();
+    let g = controllers::design::GainsFile::from_toml_str(&text, "model/rigs/seed/gains.toml").unwrap();
+    let v = json_of(&["lqr", "--method", "sampled", "--period", "0.002", "--json"]);
+    assert_eq!(k_of(&v), g.k.to_vec());
+    assert_eq!(g.period_s, Some(0.002));
+    assert_eq!(v["fingerprint"].as_str(), Some(g.rig.fingerprint.as_str()));
+    assert_six_digits(&g.k, &[9.35777, 2.05238, -0.968795, -1.56884]);
+}
