@@ -488,3 +488,91 @@ impl HardwareProfile {
         0.5 * (self.track.length_m.value - self.track.cart_width_m.value)
     }
 }
+
+impl HardwareProfile {
+    /// Every numeric parameter with its dotted key (`motor.resistance_ohm`),
+    /// for overrides and robustness campaigns.
+    pub fn params(&self) -> Vec<(&'static str, &Param)> {
+        let (m, s) = (&self.motor, &self.safety);
+        vec![
+            ("environment.gravity_m_s2", &self.environment.gravity_m_s2),
+            ("supply.voltage_v", &self.supply.voltage_v),
+            ("pwm.resolution_counts", &self.pwm.resolution_counts),
+            ("pwm.duty_cap_counts", &self.pwm.duty_cap_counts),
+            ("pwm.frequency_hz", &self.pwm.frequency_hz),
+            ("driver.voltage_drop_v", &self.driver.voltage_drop_v),
+            ("motor.torque_constant_n_m_a", &m.torque_constant_n_m_a),
+            ("motor.back_emf_v_s_rad", &m.back_emf_v_s_rad),
+            ("motor.resistance_ohm", &m.resistance_ohm),
+            ("motor.rotor_inertia_kg_m2", &m.rotor_inertia_kg_m2),
+            ("motor.inductance_h", &m.inductance_h),
+            ("motor.current_limit_a", &m.current_limit_a),
+            ("transmission.gear_ratio", &self.transmission.gear_ratio),
+            ("transmission.pulley_radius_m", &self.transmission.pulley_radius_m),
+            ("cart_encoder.pulses_per_rev", &self.cart_encoder.pulses_per_rev),
+            ("cart_encoder.counts_per_rev", &self.cart_encoder.counts_per_rev),
+            ("pendulum_encoder.pulses_per_rev", &self.pendulum_encoder.pulses_per_rev),
+            ("pendulum_encoder.counts_per_rev", &self.pendulum_encoder.counts_per_rev),
+            ("limit_switch.position_m", &self.limit_switch.position_m),
+            ("limit_switch.actuation_travel_m", &self.limit_switch.actuation_travel_m),
+            ("limit_switch.release_hysteresis_m", &self.limit_switch.release_hysteresis_m),
+            ("track.length_m", &self.track.length_m),
+            ("track.cart_width_m", &self.track.cart_width_m),
+            ("control.period_s", &self.control.period_s),
+            ("control.latency_s", &self.control.latency_s),
+            ("control.velocity_window_samples", &self.control.velocity_window_samples),
+            ("safety.kill_margin_m", &s.kill_margin_m),
+            ("safety.kill_angle_rad", &s.kill_angle_rad),
+            ("safety.catch_window_rad", &s.catch_window_rad),
+            ("safety.still_band_rad", &s.still_band_rad),
+            ("safety.still_samples", &s.still_samples),
+            ("safety.still_interval_s", &s.still_interval_s),
+            ("safety.homing_duty_counts", &s.homing_duty_counts),
+            ("safety.jog_duty_counts", &s.jog_duty_counts),
+            ("safety.jog_time_s", &s.jog_time_s),
+        ]
+    }
+
+    /// The parameter named by `key`, to change it.
+    pub fn param_mut(&mut self, key: &str) -> Option<&mut Param> {
+        let (m, s) = (&mut self.motor, &mut self.safety);
+        Some(match key {
+            "environment.gravity_m_s2" => &mut self.environment.gravity_m_s2,
+            "supply.voltage_v" => &mut self.supply.voltage_v,
+            "pwm.resolution_counts" => &mut self.pwm.resolution_counts,
+            "pwm.duty_cap_counts" => &mut self.pwm.duty_cap_counts,
+            "pwm.frequency_hz" => &mut self.pwm.frequency_hz,
+            "driver.voltage_drop_v" => &mut self.driver.voltage_drop_v,
+            "motor.torque_constant_n_m_a" => &mut m.torque_constant_n_m_a,
+            "motor.back_emf_v_s_rad" => &mut m.back_emf_v_s_rad,
+            "motor.resistance_ohm" => &mut m.resistance_ohm,
+            "motor.rotor_inertia_kg_m2" => &mut m.rotor_inertia_kg_m2,
+            "motor.inductance_h" => &mut m.inductance_h,
+            "motor.current_limit_a" => &mut m.current_limit_a,
+            "transmission.gear_ratio" => &mut self.transmission.gear_ratio,
+            "transmission.pulley_radius_m" => &mut self.transmission.pulley_radius_m,
+            "cart_encoder.pulses_per_rev" => &mut self.cart_encoder.pulses_per_rev,
+            "cart_encoder.counts_per_rev" => &mut self.cart_encoder.counts_per_rev,
+            "pendulum_encoder.pulses_per_rev" => &mut self.pendulum_encoder.pulses_per_rev,
+            "pendulum_encoder.counts_per_rev" => &mut self.pendulum_encoder.counts_per_rev,
+            "limit_switch.position_m" => &mut self.limit_switch.position_m,
+            "limit_switch.actuation_travel_m" => &mut self.limit_switch.actuation_travel_m,
+            "limit_switch.release_hysteresis_m" => &mut self.limit_switch.release_hysteresis_m,
+            "track.length_m" => &mut self.track.length_m,
+            "track.cart_width_m" => &mut self.track.cart_width_m,
+            "control.period_s" => &mut self.control.period_s,
+            "control.latency_s" => &mut self.control.latency_s,
+            "control.velocity_window_samples" => &mut self.control.velocity_window_samples,
+            "safety.kill_margin_m" => &mut s.kill_margin_m,
+            "safety.kill_angle_rad" => &mut s.kill_angle_rad,
+            "safety.catch_window_rad" => &mut s.catch_window_rad,
+            "safety.still_band_rad" => &mut s.still_band_rad,
+            "safety.still_samples" => &mut s.still_samples,
+            "safety.still_interval_s" => &mut s.still_interval_s,
+            "safety.homing_duty_counts" => &mut s.homing_duty_counts,
+            "safety.jog_duty_counts" => &mut s.jog_duty_counts,
+            "safety.jog_time_s" => &mut s.jog_time_s,
+            _ => return None,
+        })
+    }
+}

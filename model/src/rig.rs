@@ -181,3 +181,59 @@ pub struct ActuatorModel {
 fn read(path: &Path) -> Result<String, ModelError> {
     std::fs::read_to_string(path).map_err(|e| ModelError::Io { file: path.to_path_buf(), message: e.to_string() })
 }
+
+/// Names of the mechanical values a scenario or a campaign may override;
+/// hardware values go by their rig.toml key (`motor.resistance_ohm`).
+pub const MECHANICAL_KEYS: [&str; 9] = [
+    "cart_mass_kg",
+    "pendulum_mass_kg",
+    "com_distance_m",
+    "inertia_com_kg_m2",
+    "cart_coulomb_n",
+    "cart_viscous_n_s_m",
+    "pivot_damping_n_m_s_rad",
+    "effort_limit_n",
+    "gravity_m_s2",
+];
+
+impl Rig {
+    /// A new rig with `key` set to `value`; the original is untouched. Keys:
+    /// [`MECHANICAL_KEYS`] or any rig.toml parameter key.
+    pub fn overridden(&self, key: &str, value: f64) -> Result<Rig, String> {
+        let mut r = self.clone();
+        let m = &mut r.mechanics;
+        let check_pos = |v: f64| if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("override {key} = {value}: expected a value > 0")) };
+        let check_nonneg = |v: f64| if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(format!("override {key} = {value}: expected a value ≥ 0")) };
+        match key {
+            "cart_mass_kg" => m.cart_mass_kg = check_pos(value)?,
+            "pendulum_mass_kg" => m.pendulum_mass_kg = check_pos(value)?,
+            "com_distance_m" => m.com_distance_m = check_pos(value)?,
+            "inertia_com_kg_m2" => m.inertia_com_kg_m2 = check_nonneg(value)?,
+            "cart_coulomb_n" => m.cart_coulomb_n = check_nonneg(value)?,
+            "cart_viscous_n_s_m" => m.cart_viscous_n_s_m = check_nonneg(value)?,
+            "pivot_damping_n_m_s_rad" => m.pivot_damping_n_m_s_rad = check_nonneg(value)?,
+            "effort_limit_n" => m.effort_limit_n = Some(check_pos(value)?),
+            "gravity_m_s2" | "environment.gravity_m_s2" => {
+                r.gravity_m_s2 = check_pos(value)?;
+                if let Some(h) = r.hardware.as_mut() {
+                    h.environment.gravity_m_s2.value = r.gravity_m_s2;
+                }
+            }
+            _ => {
+                let Some(h) = r.hardware.as_mut() else {
+                    return Err(format!("override {key}: this rig has no hardware profile (a bare URDF); expected one of {}", MECHANICAL_KEYS.join(", ")));
+                };
+                let Some(p) = h.param_mut(key) else {
+                    let mut known: Vec<&str> = MECHANICAL_KEYS.to_vec();
+                    known.extend(self.hardware.as_ref().map(|h| h.params().into_iter().map(|(k, _)| k).collect::<Vec<_>>()).unwrap_or_default());
+                    return Err(format!("override {key}: unknown parameter; expected one of {}", known.join(", ")));
+                };
+                if !value.is_finite() {
+                    return Err(format!("override {key} = {value}: expected a finite value"));
+                }
+                p.value = value;
+            }
+        }
+        Ok(r)
+    }
+}
