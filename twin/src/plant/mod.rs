@@ -27,3 +27,9 @@ pub trait Plant {
     /// centre of mass: a tap on the pendulum.
     fn apply_pendulum_impulse(&mut self, impulse_n_s: f64);
 }
+
+pub mod analytic_plant;
+pub mod rapier_plant;
+
+pub use analytic_plant::AnalyticPlant;
+pub use rapier_plant::{PlantOptions, RapierPlant};
