@@ -66,6 +66,12 @@ pub const STICK_SPEED_M_S: f64 = 1e-6;
 
 /// Accelerations (θ̈, ẍ) for the applied cart force `force_n`.
 pub fn accelerations(p: &PlantParams, s: &State, force_n: f64) -> (f64, f64) {
+    accelerations_with_torque(p, s, force_n, 0.0)
+}
+
+/// Accelerations with an external torque on the pendulum as well (N·m, in
+/// the direction of increasing θ), e.g. a hand lifting it.
+pub fn accelerations_with_torque(p: &PlantParams, s: &State, force_n: f64, pendulum_torque_n_m: f64) -> (f64, f64) {
     let (m_c, m, l, i) = (p.cart_mass_kg, p.pendulum_mass_kg, p.com_distance_m, p.inertia_com_kg_m2);
     let (sin, cos) = s.theta_rad.sin_cos();
     let ml = m * l;
@@ -73,7 +79,7 @@ pub fn accelerations(p: &PlantParams, s: &State, force_n: f64) -> (f64, f64) {
     let m12 = -ml * cos;
     let m22 = ml * l + i;
     let pivot = -p.pivot_damping_n_m_s_rad * s.theta_dot_rad_s - p.pivot_coulomb_n_m * sign(s.theta_dot_rad_s);
-    let r2 = ml * p.gravity_m_s2 * sin + pivot;
+    let r2 = ml * p.gravity_m_s2 * sin + pivot + pendulum_torque_n_m;
     // Everything on the cart except dry friction.
     let r1_free = force_n - p.cart_viscous_n_s_m * s.x_dot_m_s - ml * sin * s.theta_dot_rad_s * s.theta_dot_rad_s;
     let det = m11 * m22 - m12 * m12;
@@ -105,7 +111,12 @@ fn sign(v: f64) -> f64 {
 
 /// The state derivative.
 pub fn derivative(p: &PlantParams, s: &State, force_n: f64) -> State {
-    let (theta_dd, x_dd) = accelerations(p, s, force_n);
+    derivative_with_torque(p, s, force_n, 0.0)
+}
+
+/// The state derivative with an external pendulum torque.
+pub fn derivative_with_torque(p: &PlantParams, s: &State, force_n: f64, pendulum_torque_n_m: f64) -> State {
+    let (theta_dd, x_dd) = accelerations_with_torque(p, s, force_n, pendulum_torque_n_m);
     State { theta_rad: s.theta_dot_rad_s, theta_dot_rad_s: theta_dd, x_m: s.x_dot_m_s, x_dot_m_s: x_dd }
 }
 
@@ -120,10 +131,16 @@ fn axpy(s: &State, h: f64, d: &State) -> State {
 
 /// One classical Runge–Kutta step of `h` seconds with the force held constant.
 pub fn rk4_step(p: &PlantParams, s: &State, force_n: f64, h: f64) -> State {
-    let k1 = derivative(p, s, force_n);
-    let k2 = derivative(p, &axpy(s, 0.5 * h, &k1), force_n);
-    let k3 = derivative(p, &axpy(s, 0.5 * h, &k2), force_n);
-    let k4 = derivative(p, &axpy(s, h, &k3), force_n);
+    rk4_step_with_torque(p, s, force_n, 0.0, h)
+}
+
+/// One RK4 step with a constant external pendulum torque as well.
+pub fn rk4_step_with_torque(p: &PlantParams, s: &State, force_n: f64, pendulum_torque_n_m: f64, h: f64) -> State {
+    let d = |st: &State| derivative_with_torque(p, st, force_n, pendulum_torque_n_m);
+    let k1 = d(s);
+    let k2 = d(&axpy(s, 0.5 * h, &k1));
+    let k3 = d(&axpy(s, 0.5 * h, &k2));
+    let k4 = d(&axpy(s, h, &k3));
     let a = s.to_array();
     let (d1, d2, d3, d4) = (k1.to_array(), k2.to_array(), k3.to_array(), k4.to_array());
     let mut out = [0.0; 4];

@@ -9,3 +9,7 @@ pub mod actuator;
 pub mod board;
 pub mod rng;
 pub mod sensors;
+pub mod metrics;
+pub mod output;
+pub mod scenario;
+pub mod sim;

@@ -8,6 +8,7 @@ use model::Rig;
 
 pub mod lqr_cmd;
 pub mod model_cmd;
+pub mod run_cmd;
 
 #[derive(Parser, Debug)]
 #[command(name = "twin", version, about = "Digital twin of a self-balancing cart-pole: model, design, simulate, validate")]
@@ -23,6 +24,9 @@ pub enum Command {
     Model(model_cmd::ModelArgs),
     /// Design LQR gains (continuous, discrete or sampled-data) and write a gains file.
     Lqr(lqr_cmd::LqrArgs),
+    /// Run one scenario headless and check its pass criteria (exit 0 pass,
+    /// 1 a criterion failed, 2 bad input).
+    Run(run_cmd::RunArgs),
 }
 
 /// Which rig to load: the embedded seed rig unless told otherwise.
@@ -66,5 +70,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
     match cli.command {
         Command::Model(a) => model_cmd::run(&a),
         Command::Lqr(a) => lqr_cmd::run(&a),
+        Command::Run(a) => run_cmd::run(&a),
     }
 }

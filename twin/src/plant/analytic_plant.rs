@@ -69,22 +69,22 @@ impl AnalyticPlant {
 
     /// Whether the cart rests against an end stop and the net force holds it
     /// there.
-    fn held_at_stop(&self, s: &State, force_n: f64) -> bool {
+    fn held_at_stop(&self, s: &State, force_n: f64, torque_n_m: f64) -> bool {
         if s.x_m.abs() < self.travel_half_m || s.x_dot_m_s * s.x_m.signum() > 0.0 {
             return false;
         }
-        let (_, x_dd) = dynamics::accelerations(&self.params, s, force_n);
+        let (_, x_dd) = dynamics::accelerations_with_torque(&self.params, s, force_n, torque_n_m);
         x_dd * s.x_m.signum() >= 0.0
     }
 
     /// One RK4 step of the pendulum alone with the cart held still.
-    fn rk4_held(&self, s: &State, h: f64) -> State {
+    fn rk4_held(&self, s: &State, torque_n_m: f64, h: f64) -> State {
         let p = &self.params;
         let (m, l, i) = (p.pendulum_mass_kg, p.com_distance_m, p.inertia_com_kg_m2);
         let m22 = m * l * l + i;
         let acc = |th: f64, w: f64| {
             let pivot = -p.pivot_damping_n_m_s_rad * w - p.pivot_coulomb_n_m * sign(w);
-            (m * l * p.gravity_m_s2 * th.sin() + pivot) / m22
+            (m * l * p.gravity_m_s2 * th.sin() + pivot + torque_n_m) / m22
         };
         let (th, w) = (s.theta_rad, s.theta_dot_rad_s);
         let (k1t, k1w) = (w, acc(th, w));
@@ -163,12 +163,13 @@ impl Plant for AnalyticPlant {
         let n = (dt_s / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
         let h = dt_s / n as f64;
         let force = input.cart_force_n + input.cart_disturbance_n;
+        let torque = input.pendulum_torque_n_m;
         let mut s = self.state;
         for _ in 0..n {
-            if self.held_at_stop(&s, force) {
-                s = self.rk4_held(&s, h);
+            if self.held_at_stop(&s, force, torque) {
+                s = self.rk4_held(&s, torque, h);
             } else {
-                s = dynamics::rk4_step(&self.params, &s, force, h);
+                s = dynamics::rk4_step_with_torque(&self.params, &s, force, torque, h);
                 if s.x_m.abs() >= self.travel_half_m {
                     self.hit_stop(&mut s);
                 }

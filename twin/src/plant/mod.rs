@@ -11,6 +11,9 @@ pub struct PlantInput {
     pub cart_force_n: f64,
     /// An external disturbance force on the cart along +x, N (scenario pushes).
     pub cart_disturbance_n: f64,
+    /// An external torque on the pendulum, N·m, in the direction of
+    /// increasing θ (the scripted hand of the start-up sequence).
+    pub pendulum_torque_n_m: f64,
 }
 
 /// The mechanism, stepped by the loop. Implementations own their state; the

@@ -368,6 +368,13 @@ impl Plant for RapierPlant {
             cart.reset_forces(false);
             cart.add_force(Vector::new(force, 0.0), false);
         }
+        {
+            // θ grows counter-clockwise in the plane (bob toward −x), as
+            // rapier's positive torque turns.
+            let pendulum = &mut self.world.bodies[self.pendulum];
+            pendulum.reset_torques(false);
+            pendulum.add_torque(input.pendulum_torque_n_m, false);
+        }
         for _ in 0..n {
             self.world.step();
         }

@@ -1,0 +1,65 @@
+//! `twin run`: one scenario, headless.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+use super::RigArgs;
+use crate::output::{CsvWriter, print_summary, summary_json};
+use crate::scenario::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_NAME, Scenario};
+use crate::sim::{self, Observer};
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scenario file (TOML); default: the seed rig balancing from 5°.
+    pub scenario: Option<PathBuf>,
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// A gains file that replaces the scenario's and the rig's gains.
+    #[arg(long, value_name = "FILE")]
+    pub gains: Option<PathBuf>,
+    /// Write the trace: t,x,xdot,theta,thetadot,force,pwm,mode.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write the JSON summary.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Print nothing but errors (the exit code tells pass/fail).
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
+    let (scenario, path) = match &args.scenario {
+        Some(p) => (Scenario::load(p).map_err(|e| e.to_string())?, p.clone()),
+        None => (
+            Scenario::parse(std::path::Path::new(DEFAULT_SCENARIO_NAME), DEFAULT_SCENARIO).map_err(|e| e.to_string())?,
+            PathBuf::from(DEFAULT_SCENARIO_NAME),
+        ),
+    };
+    let rig = args.rig.load()?;
+    let setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
+    let mut csv = match &args.csv {
+        Some(p) => Some(CsvWriter::create(p, scenario.output.csv_period_s)?),
+        None => None,
+    };
+    let outcome = {
+        let mut observers: Vec<&mut dyn Observer> = Vec::new();
+        if let Some(c) = csv.as_mut() {
+            observers.push(c);
+        }
+        sim::run(&setup, &mut observers)?
+    };
+    if let Some(c) = csv {
+        c.finish()?;
+    }
+    if let Some(p) = &args.json {
+        let text = serde_json::to_string_pretty(&summary_json(&setup, &outcome)).map_err(|e| e.to_string())?;
+        std::fs::write(p, text + "\n").map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    if !args.quiet {
+        print_summary(&setup, &outcome);
+    }
+    Ok(if outcome.pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

@@ -1,0 +1,151 @@
+//! What a run did, reduced as it goes (no trace kept), and the verdict of a
+//! scenario's pass criteria on it.
+
+use serde::Serialize;
+
+use crate::scenario::Criteria;
+use crate::sim::Sample;
+
+/// Default settle bands when a scenario gives none.
+pub const DEFAULT_SETTLE_BAND_THETA_RAD: f64 = 0.02;
+pub const DEFAULT_SETTLE_BAND_X_M: f64 = 0.02;
+
+/// Running figures over the balancing window: from the moment the controller
+/// balances (t = 0 for `lqr`, the catch for `supervisor`) to the end or the kill.
+#[derive(Debug, Clone, Serialize)]
+pub struct Metrics {
+    band_theta_rad: f64,
+    band_x_m: f64,
+    x_ref_m: f64,
+    /// When balancing started, s.
+    pub balancing_from_s: Option<f64>,
+    /// When the controller was killed and why.
+    pub killed_at_s: Option<f64>,
+    pub kill_reason: Option<String>,
+    pub max_abs_x_m: f64,
+    pub max_abs_theta_rad: f64,
+    pub max_abs_force_n: f64,
+    /// Last time the state was outside the settle band (while balancing).
+    last_outside_s: Option<f64>,
+    /// Time with |duty| at the cap, s.
+    pub saturated_s: f64,
+    pub balancing_s: f64,
+    pub samples: u64,
+    pub end_s: f64,
+    pub final_theta_rad: f64,
+    pub final_x_m: f64,
+}
+
+impl Metrics {
+    pub fn new(criteria: &Criteria, x_ref_m: f64) -> Metrics {
+        Metrics {
+            band_theta_rad: criteria.settle_band_theta_rad.unwrap_or(DEFAULT_SETTLE_BAND_THETA_RAD),
+            band_x_m: criteria.settle_band_x_m.unwrap_or(DEFAULT_SETTLE_BAND_X_M),
+            x_ref_m,
+            balancing_from_s: None,
+            killed_at_s: None,
+            kill_reason: None,
+            max_abs_x_m: 0.0,
+            max_abs_theta_rad: 0.0,
+            max_abs_force_n: 0.0,
+            last_outside_s: None,
+            saturated_s: 0.0,
+            balancing_s: 0.0,
+            samples: 0,
+            end_s: 0.0,
+            final_theta_rad: 0.0,
+            final_x_m: 0.0,
+        }
+    }
+
+    /// Take one physics step's sample; `dt_s` is the step it covers.
+    pub fn observe(&mut self, s: &Sample, dt_s: f64) {
+        self.samples += 1;
+        self.end_s = s.t_s;
+        self.final_theta_rad = s.state.theta_rad;
+        self.final_x_m = s.state.x_m;
+        if self.killed_at_s.is_none() && s.balancing && self.balancing_from_s.is_none() {
+            self.balancing_from_s = Some(s.t_s - dt_s);
+        }
+        if let Some(reason) = s.kill_reason
+            && self.killed_at_s.is_none()
+        {
+            self.killed_at_s = Some(s.t_s);
+            self.kill_reason = Some(reason.to_string());
+        }
+        if !s.balancing || self.killed_at_s.is_some() {
+            return;
+        }
+        self.balancing_s += dt_s;
+        let st = &s.state;
+        self.max_abs_x_m = self.max_abs_x_m.max(st.x_m.abs());
+        self.max_abs_theta_rad = self.max_abs_theta_rad.max(st.theta_rad.abs());
+        self.max_abs_force_n = self.max_abs_force_n.max(s.force_n.abs());
+        if s.saturated {
+            self.saturated_s += dt_s;
+        }
+        if st.theta_rad.abs() > self.band_theta_rad || (st.x_m - self.x_ref_m).abs() > self.band_x_m {
+            self.last_outside_s = Some(s.t_s);
+        }
+    }
+
+    /// Time from the start of balancing until the state entered the settle
+    /// band for good; `None` if it never did (or was killed, or never balanced).
+    pub fn settle_time_s(&self) -> Option<f64> {
+        let start = self.balancing_from_s?;
+        if self.killed_at_s.is_some() {
+            return None;
+        }
+        match self.last_outside_s {
+            None => Some(0.0),
+            // Outside at the very end: not settled.
+            Some(t) if t >= self.end_s => None,
+            Some(t) => Some(t - start),
+        }
+    }
+}
+
+/// One criterion's outcome.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct CriterionResult {
+    pub name: String,
+    pub pass: bool,
+    /// What the run gave (a number, a reason, or null).
+    pub value: serde_json::Value,
+    /// What the criterion asks for.
+    pub limit: serde_json::Value,
+}
+
+/// Check a scenario's criteria against a finished run's metrics.
+pub fn evaluate(c: &Criteria, m: &Metrics) -> Vec<CriterionResult> {
+    use serde_json::json;
+    let mut out = Vec::new();
+    let mut push = |name: &str, pass: bool, value: serde_json::Value, limit: serde_json::Value| {
+        out.push(CriterionResult { name: name.to_string(), pass, value, limit });
+    };
+    if let Some(limit) = c.settle_time_s {
+        let st = m.settle_time_s();
+        push("settle_time_s", st.is_some_and(|t| t <= limit), json!(st), json!(limit));
+    }
+    // Maxima only mean something if the controller balanced at all.
+    let balanced = m.balancing_from_s.is_some();
+    if let Some(limit) = c.max_abs_x_m {
+        push("max_abs_x_m", balanced && m.max_abs_x_m <= limit, json!(m.max_abs_x_m), json!(limit));
+    }
+    if let Some(limit) = c.max_abs_theta_rad {
+        push("max_abs_theta_rad", balanced && m.max_abs_theta_rad <= limit, json!(m.max_abs_theta_rad), json!(limit));
+    }
+    if let Some(limit) = c.max_abs_force_n {
+        push("max_abs_force_n", balanced && m.max_abs_force_n <= limit, json!(m.max_abs_force_n), json!(limit));
+    }
+    if c.must_not_be_killed == Some(true) {
+        push("must_not_be_killed", m.killed_at_s.is_none(), json!(m.kill_reason), json!(null));
+    }
+    if let Some(reason) = &c.must_be_killed {
+        push("must_be_killed", m.kill_reason.as_deref() == Some(reason.as_str()), json!(m.kill_reason), json!(reason));
+    }
+    if let Some(limit) = c.running_by_s {
+        push("running_by_s", m.balancing_from_s.is_some_and(|t| t <= limit), json!(m.balancing_from_s), json!(limit));
+    }
+    out
+}

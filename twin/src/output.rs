@@ -1,0 +1,142 @@
+//! Run outputs: the CSV trace and the JSON summary.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde_json::{Value, json};
+
+use crate::sim::{Observer, RunOutcome, RunSetup, Sample};
+
+/// The controller's mode as the CSV and summaries name it.
+pub fn mode_name(s: &Sample) -> &'static str {
+    match (s.mode, s.kill_reason) {
+        (Some(m), _) => m.as_str(),
+        (None, Some(_)) => "killed",
+        (None, None) if s.balancing => "running",
+        (None, None) => "off",
+    }
+}
+
+/// Writes `t,x,xdot,theta,thetadot,force,pwm,mode`, one row per physics step
+/// or per `period_s`.
+pub struct CsvWriter {
+    out: BufWriter<File>,
+    path: PathBuf,
+    period_s: Option<f64>,
+    next_t_s: f64,
+    error: Option<String>,
+}
+
+impl CsvWriter {
+    pub fn create(path: &Path, period_s: Option<f64>) -> Result<CsvWriter, String> {
+        let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "t,x,xdot,theta,thetadot,force,pwm,mode").map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(CsvWriter { out, path: path.to_path_buf(), period_s, next_t_s: 0.0, error: None })
+    }
+
+    /// Flush; reports the first write error, if any happened.
+    pub fn finish(mut self) -> Result<(), String> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.out.flush().map_err(|e| format!("{}: {e}", self.path.display()))
+    }
+}
+
+impl Observer for CsvWriter {
+    fn sample(&mut self, s: &Sample) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Some(p) = self.period_s {
+            // Half a step of slack so rows land on the intended grid.
+            if s.t_s + 1e-9 < self.next_t_s {
+                return;
+            }
+            self.next_t_s += p;
+        }
+        let st = &s.state;
+        if let Err(e) = writeln!(
+            self.out,
+            "{:.6},{},{},{},{},{},{},{}",
+            s.t_s, st.x_m, st.x_dot_m_s, st.theta_rad, st.theta_dot_rad_s, s.force_n, s.duty, mode_name(s)
+        ) {
+            self.error = Some(format!("{}: {e}", self.path.display()));
+        }
+    }
+}
+
+/// The JSON summary of one run.
+pub fn summary_json(setup: &RunSetup, o: &RunOutcome) -> Value {
+    let m = &o.metrics;
+    json!({
+        "scenario": setup.scenario.name,
+        "scenario_file": setup.scenario_path.display().to_string(),
+        "rig": setup.rig.id,
+        "pass": o.pass,
+        "criteria": o.criteria,
+        "settle_time_s": m.settle_time_s(),
+        "max_abs_x_m": m.max_abs_x_m,
+        "max_abs_theta_rad": m.max_abs_theta_rad,
+        "max_abs_force_n": m.max_abs_force_n,
+        "time_in_saturation_s": m.saturated_s,
+        "balancing_from_s": m.balancing_from_s,
+        "killed": m.killed_at_s.is_some(),
+        "killed_at_s": m.killed_at_s,
+        "kill_reason": m.kill_reason,
+        "final_theta_rad": m.final_theta_rad,
+        "final_x_m": m.final_x_m,
+        "steps": o.steps,
+        "simulated_s": o.simulated_s,
+        "wall_time_s": o.wall_time_s,
+        "real_time_factor": o.real_time_factor(),
+        "physics_dt_s": setup.physics_dt_s,
+        "solver_iterations": setup.solver_iterations,
+        "control_period_s": setup.control_period_s,
+        "latency_s": setup.latency_s,
+        "gains": { "k": setup.k, "source": setup.gains_source },
+        "warnings": setup.warnings,
+        "events": o.events.iter().map(|(t, e)| json!({"t_s": t, "text": e})).collect::<Vec<_>>(),
+    })
+}
+
+/// The human summary.
+pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
+    let m = &o.metrics;
+    println!("scenario: {} ({})", setup.scenario.name, setup.scenario_path.display());
+    println!(
+        "  rig {}, physics {} s × {} iterations, control every {} s, latency {} s",
+        setup.rig.id, setup.physics_dt_s, setup.solver_iterations, setup.control_period_s, setup.latency_s
+    );
+    if let Some(k) = setup.k {
+        println!("  gains K = [{}] from {}", k.map(|v| format!("{v:.6}")).join(", "), setup.gains_source);
+    }
+    for w in &setup.warnings {
+        println!("  {w}");
+    }
+    for (t, e) in &o.events {
+        println!("  t = {t:7.3} s  {e}");
+    }
+    let opt = |v: Option<f64>, unit: &str| v.map_or("—".to_string(), |x| format!("{x:.4} {unit}"));
+    println!("  balancing from {}", opt(m.balancing_from_s, "s"));
+    println!("  settle time    {}", opt(m.settle_time_s(), "s"));
+    println!("  max |x|        {:.4} m", m.max_abs_x_m);
+    println!("  max |θ|        {:.4} rad ({:.2}°)", m.max_abs_theta_rad, m.max_abs_theta_rad.to_degrees());
+    println!("  max |F|        {:.4} N", m.max_abs_force_n);
+    println!("  at the duty cap {:.3} s", m.saturated_s);
+    println!("  final x {:+.4} m, θ {:+.4} rad", m.final_x_m, m.final_theta_rad);
+    match (&m.kill_reason, m.killed_at_s) {
+        (Some(r), Some(t)) => println!("  KILLED at {t:.3} s: {r}"),
+        _ => println!("  not killed"),
+    }
+    for c in &o.criteria {
+        println!("  [{}] {} = {} (limit {})", if c.pass { "pass" } else { "FAIL" }, c.name, c.value, c.limit);
+    }
+    println!(
+        "  {} steps, {:.3} s simulated in {:.3} s wall: {:.1}× real time",
+        o.steps, o.simulated_s, o.wall_time_s, o.real_time_factor()
+    );
+    println!("  verdict: {}", if o.pass { "PASS" } else { "FAIL" });
+}
