@@ -15,6 +15,7 @@ pub mod encoder;
 pub mod estimator;
 pub mod lqr;
 pub mod supervisor;
+pub mod telemetry;
 
 pub use config::{ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
 pub use controller::{BoardInputs, Controller, StepOutput};

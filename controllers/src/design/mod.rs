@@ -11,12 +11,14 @@
 //! * [`sampled_data_lqr`]: the continuous cost sampled exactly (Van Loan).
 //! * [`design`]: one entry point selected by [`Method`].
 //! * [`gains_file`]: the TOML gains file.
+//! * [`rig_config`]: a rig's hardware profile → the controller's constants.
 
 pub mod discretize;
 pub mod error;
 pub mod gains_file;
 pub mod lqr;
 pub mod riccati;
+pub mod rig_config;
 mod validate;
 
 pub use discretize::{SampledCost, sampled_cost, zoh};
@@ -25,5 +27,6 @@ pub use gains_file::{GainsFile, GainsFileError, RigStamp};
 pub use lqr::{
     LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
 };
+pub use rig_config::{EstimatorChoice, config_rust_expr, controller_config};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
 pub use validate::{PSD_TOL, SYMMETRY_TOL};

@@ -1,0 +1,350 @@
+//! The telemetry serial log: the line encoder the firmware runs.
+//!
+//! `no_std`, no allocation: every encoder writes one complete line into a
+//! caller's byte buffer and returns its length, or `None` when the buffer is
+//! too small (nothing useful is left in it then). The format is specified in
+//! `docs/serial-log.md`; the parser is `replay::parse_line`. In short:
+//!
+//! ```text
+//! H,proto=1,fw=firmware-avr/0.1.0,rig=seed,...,fields=seq;t_us;...*3A
+//! D,1f4,3e8,H,0,0,a,0,0,0,7b2*C1
+//! E,1f5,3ea,T,homing,backing_off*5D
+//! ```
+//!
+//! Every line is ASCII, ends in `\n` and carries `*XX`: the CRC-8 (polynomial
+//! 0x07, initial value 0, no reflection) of every byte before the `*`, as two
+//! upper-case hex digits. Numbers in records and events are lower-case hex
+//! without leading zeros (an 8-bit CPU formats hex with shifts; decimal would
+//! need 32-bit divisions), signed ones with a leading `-`. Header numbers are
+//! decimal: the header is written once.
+
+use crate::supervisor::{Event, KillReason, Mode};
+
+/// Version of the line format; the header's `proto=` key.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// The record's fields, in order, with their units in the names; the
+/// header's `fields=` key.
+pub const RECORD_FIELDS: &str =
+    "seq;t_us;mode;cart_counts;pendulum_counts;duty_pwm;limit;dropped_lines;step_cycles";
+
+/// Longest possible data record, `\n` included (every field at its widest).
+pub const MAX_RECORD_LEN: usize = 67;
+/// Longest possible event line, `\n` included.
+pub const MAX_EVENT_LEN: usize = 53;
+
+/// Tag bytes: the first byte of every line.
+pub const TAG_HEADER: u8 = b'H';
+pub const TAG_RECORD: u8 = b'D';
+pub const TAG_EVENT: u8 = b'E';
+/// Event kinds (the event line's fourth field).
+pub const EVENT_TRANSITION: u8 = b'T';
+pub const EVENT_KILLED: u8 = b'K';
+
+/// One data record: what the firmware saw and did in one control cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Record {
+    /// Control-cycle counter since reset; counts every cycle, sent or not.
+    pub seq: u32,
+    /// micros() at the sample (wraps after 71.6 min).
+    pub t_us: u32,
+    /// The supervisor's mode after the step.
+    pub mode: Mode,
+    /// Cart encoder counter (x2 decoding) as sampled.
+    pub cart_counts: i32,
+    /// Pendulum encoder counter (x2 decoding) as sampled.
+    pub pendulum_counts: i32,
+    /// Signed duty written to the PWM, counts of 255; + drives toward +x.
+    pub duty: i16,
+    /// The limit switch as sampled (true: pressed).
+    pub limit_switch: bool,
+    /// Lines (records and events) not sent since reset because the
+    /// transmit buffer was full; wraps.
+    pub dropped: u32,
+    /// CPU cycles from the sample to the PWM write (inputs, estimator,
+    /// supervisor, LQR, force → duty), interrupts included.
+    pub step_cycles: u16,
+}
+
+/// An event line: a transition or a kill, stamped like the record of the
+/// same control cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EventLine {
+    pub seq: u32,
+    pub t_us: u32,
+    pub event: Event,
+}
+
+/// The header line's contents.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Header<'a> {
+    /// Firmware name and version, e.g. `firmware-avr/0.1.0`.
+    pub firmware: &'a str,
+    /// The rig id from rig.toml.
+    pub rig_id: &'a str,
+    /// The rig model's fingerprint (`model::Rig::fingerprint`).
+    pub rig_fingerprint: &'a str,
+    /// [`gains_hash`] of the K that was flashed.
+    pub gains_hash: u32,
+    /// The control period in µs.
+    pub period_us: u32,
+    /// The UART baud rate.
+    pub baud: u32,
+    /// The first mode after reset (`homing`, or `running` in a bench build).
+    pub start_mode: Mode,
+    /// The reset cause register (MCUSR) read at start-up.
+    pub reset_flags: u8,
+}
+
+/// FNV-1a (32 bit) over the little-endian bytes of the four f32 gains: the
+/// header's `gains=`, so a log names the exact K it ran with. Compute it on
+/// the host from a gains file with the K the controller config holds.
+pub fn gains_hash(k: &[f32; 4]) -> u32 {
+    let mut h: u32 = 0x811c_9dc5;
+    for g in k {
+        for b in g.to_bits().to_le_bytes() {
+            h ^= b as u32;
+            h = h.wrapping_mul(0x0100_0193);
+        }
+    }
+    h
+}
+
+/// CRC-8, polynomial 0x07, initial value 0 (CRC-8/SMBUS): detects every
+/// single and double bit error and every burst up to 8 bits in a line,
+/// which NMEA's XOR does not. Bitwise, so no table sits in the AVR's RAM.
+pub fn crc8(bytes: &[u8]) -> u8 {
+    let mut crc: u8 = 0;
+    for &b in bytes {
+        crc ^= b;
+        for _ in 0..8 {
+            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
+        }
+    }
+    crc
+}
+
+/// One-character mode code of a record. Lower case: killed, with the reason.
+pub const fn mode_code(mode: Mode) -> u8 {
+    match mode {
+        Mode::Homing => b'H',
+        Mode::BackingOff => b'B',
+        Mode::Centring => b'C',
+        Mode::WaitingStill => b'S',
+        Mode::WaitingLift => b'L',
+        Mode::Running => b'R',
+        Mode::Killed(KillReason::LimitSwitch) => b'l',
+        Mode::Killed(KillReason::TrackEnd) => b't',
+        Mode::Killed(KillReason::Angle) => b'a',
+    }
+}
+
+/// The inverse of [`mode_code`].
+pub const fn mode_from_code(code: u8) -> Option<Mode> {
+    Some(match code {
+        b'H' => Mode::Homing,
+        b'B' => Mode::BackingOff,
+        b'C' => Mode::Centring,
+        b'S' => Mode::WaitingStill,
+        b'L' => Mode::WaitingLift,
+        b'R' => Mode::Running,
+        b'l' => Mode::Killed(KillReason::LimitSwitch),
+        b't' => Mode::Killed(KillReason::TrackEnd),
+        b'a' => Mode::Killed(KillReason::Angle),
+        _ => return None,
+    })
+}
+
+/// The inverse of `Mode::as_str` for every mode but Killed (which an event
+/// never names as `from` or `to`).
+pub fn mode_from_name(name: &[u8]) -> Option<Mode> {
+    const MODES: [Mode; 6] =
+        [Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::Running];
+    MODES.into_iter().find(|m| m.as_str().as_bytes() == name)
+}
+
+/// The inverse of `KillReason::as_str`.
+pub fn kill_reason_from_name(name: &[u8]) -> Option<KillReason> {
+    const REASONS: [KillReason; 3] = [KillReason::LimitSwitch, KillReason::TrackEnd, KillReason::Angle];
+    REASONS.into_iter().find(|r| r.as_str().as_bytes() == name)
+}
+
+const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
+
+/// Bounds-checked appends into the caller's buffer; after the first
+/// overflow every append is ignored and `finish` returns `None`.
+struct Writer<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+    overflow: bool,
+}
+
+impl<'a> Writer<'a> {
+    fn new(buf: &'a mut [u8]) -> Self {
+        Self { buf, len: 0, overflow: false }
+    }
+
+    #[inline]
+    fn byte(&mut self, b: u8) {
+        match self.buf.get_mut(self.len) {
+            Some(slot) => {
+                *slot = b;
+                self.len += 1;
+            }
+            None => self.overflow = true,
+        }
+    }
+
+    fn bytes(&mut self, s: &[u8]) {
+        for &b in s {
+            self.byte(b);
+        }
+    }
+
+    /// `,` then the field.
+    fn sep(&mut self) {
+        self.byte(b',');
+    }
+
+    /// Lower-case hex, no leading zeros ("0" for zero).
+    fn hex_u32(&mut self, v: u32) {
+        let mut shift: u32 = 28;
+        // Skip leading zero nibbles, keeping at least the last one.
+        while shift > 0 && (v >> shift) & 0xf == 0 {
+            shift -= 4;
+        }
+        loop {
+            let nibble = ((v >> shift) & 0xf) as u8;
+            self.byte(if nibble < 10 { b'0' + nibble } else { b'a' + nibble - 10 });
+            if shift == 0 {
+                break;
+            }
+            shift -= 4;
+        }
+    }
+
+    /// `-` and the magnitude in hex for negative values.
+    fn hex_i32(&mut self, v: i32) {
+        if v < 0 {
+            self.byte(b'-');
+        }
+        self.hex_u32(v.unsigned_abs());
+    }
+
+    /// Decimal without leading zeros, by subtracting powers of ten (no
+    /// division routine is linked for it).
+    fn dec_u32(&mut self, mut v: u32) {
+        const POWERS: [u32; 10] =
+            [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1_000, 100, 10, 1];
+        let mut started = false;
+        for p in POWERS {
+            let mut digit = 0u8;
+            while v >= p {
+                v -= p;
+                digit += 1;
+            }
+            if digit != 0 || started || p == 1 {
+                self.byte(b'0' + digit);
+                started = true;
+            }
+        }
+    }
+
+    /// Appends `*XX\n` with the CRC of everything written so far.
+    fn finish(mut self) -> Option<usize> {
+        if self.overflow {
+            return None;
+        }
+        let crc = crc8(self.buf.get(..self.len)?);
+        self.byte(b'*');
+        self.byte(HEX_UPPER[(crc >> 4) as usize]);
+        self.byte(HEX_UPPER[(crc & 0xf) as usize]);
+        self.byte(b'\n');
+        if self.overflow { None } else { Some(self.len) }
+    }
+}
+
+/// Writes one data record; returns its length (at most [`MAX_RECORD_LEN`]).
+pub fn encode_record(record: &Record, buf: &mut [u8]) -> Option<usize> {
+    let mut w = Writer::new(buf);
+    w.byte(TAG_RECORD);
+    w.sep();
+    w.hex_u32(record.seq);
+    w.sep();
+    w.hex_u32(record.t_us);
+    w.sep();
+    w.byte(mode_code(record.mode));
+    w.sep();
+    w.hex_i32(record.cart_counts);
+    w.sep();
+    w.hex_i32(record.pendulum_counts);
+    w.sep();
+    w.hex_i32(record.duty as i32);
+    w.sep();
+    w.byte(if record.limit_switch { b'1' } else { b'0' });
+    w.sep();
+    w.hex_u32(record.dropped);
+    w.sep();
+    w.hex_u32(record.step_cycles as u32);
+    w.finish()
+}
+
+/// Writes one event line; returns its length (at most [`MAX_EVENT_LEN`]).
+pub fn encode_event(event: &EventLine, buf: &mut [u8]) -> Option<usize> {
+    let mut w = Writer::new(buf);
+    w.byte(TAG_EVENT);
+    w.sep();
+    w.hex_u32(event.seq);
+    w.sep();
+    w.hex_u32(event.t_us);
+    w.sep();
+    match event.event {
+        Event::Transition { from, to } => {
+            w.byte(EVENT_TRANSITION);
+            w.sep();
+            w.bytes(from.as_str().as_bytes());
+            w.sep();
+            w.bytes(to.as_str().as_bytes());
+        }
+        Event::Killed { from, reason } => {
+            w.byte(EVENT_KILLED);
+            w.sep();
+            w.bytes(from.as_str().as_bytes());
+            w.sep();
+            w.bytes(reason.as_str().as_bytes());
+        }
+    }
+    w.finish()
+}
+
+/// Writes the header line; returns its length. Strings must not contain
+/// `,`, `*`, `=` or control characters (the parser would refuse the line).
+pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
+    let mut w = Writer::new(buf);
+    w.byte(TAG_HEADER);
+    w.bytes(b",proto=");
+    w.dec_u32(PROTOCOL_VERSION);
+    w.bytes(b",fw=");
+    w.bytes(header.firmware.as_bytes());
+    w.bytes(b",rig=");
+    w.bytes(header.rig_id.as_bytes());
+    w.bytes(b",rig_fp=");
+    w.bytes(header.rig_fingerprint.as_bytes());
+    w.bytes(b",gains=");
+    // Fixed width: a hash, not a quantity.
+    for shift in [28u32, 24, 20, 16, 12, 8, 4, 0] {
+        let nibble = ((header.gains_hash >> shift) & 0xf) as u8;
+        w.byte(if nibble < 10 { b'0' + nibble } else { b'a' + nibble - 10 });
+    }
+    w.bytes(b",period_us=");
+    w.dec_u32(header.period_us);
+    w.bytes(b",baud=");
+    w.dec_u32(header.baud);
+    w.bytes(b",start=");
+    w.bytes(header.start_mode.as_str().as_bytes());
+    w.bytes(b",reset=");
+    w.dec_u32(header.reset_flags as u32);
+    w.bytes(b",radix=16,fields=");
+    w.bytes(RECORD_FIELDS.as_bytes());
+    w.finish()
+}

@@ -1,0 +1,150 @@
+//! The telemetry encoder on its own: exact bytes, the CRC, the longest
+//! lines, and a too-small buffer. The parser side is in replay/tests.
+
+use controllers::telemetry::{
+    self, EventLine, Header, MAX_EVENT_LEN, MAX_RECORD_LEN, Record, crc8, encode_event, encode_header, encode_record,
+    gains_hash,
+};
+use controllers::{Event, KillReason, Mode};
+
+fn record() -> Record {
+    Record {
+        seq: 0x1f4,
+        t_us: 0x3e8,
+        mode: Mode::Homing,
+        cart_counts: 0,
+        pendulum_counts: -26,
+        duty: 10,
+        limit_switch: false,
+        dropped: 0,
+        step_cycles: 0x7b2,
+    }
+}
+
+fn text(buf: &[u8], len: usize) -> &str {
+    core::str::from_utf8(&buf[..len]).unwrap()
+}
+
+#[test]
+fn crc8_is_crc8_smbus() {
+    // The catalogue check value of CRC-8/SMBUS (poly 0x07, init 0, no reflection).
+    assert_eq!(crc8(b"123456789"), 0xf4);
+    assert_eq!(crc8(b""), 0);
+}
+
+#[test]
+fn a_record_is_lower_case_hex_with_a_crc() {
+    let mut buf = [0u8; 80];
+    let n = encode_record(&record(), &mut buf).unwrap();
+    let line = text(&buf, n);
+    let body = "D,1f4,3e8,H,0,-1a,a,0,0,7b2";
+    assert_eq!(line, format!("{body}*{:02X}\n", crc8(body.as_bytes())));
+}
+
+#[test]
+fn events_name_modes_and_reasons() {
+    let mut buf = [0u8; 80];
+    let e = EventLine { seq: 2, t_us: 0xffff_ffff, event: Event::Transition { from: Mode::WaitingStill, to: Mode::WaitingLift } };
+    let n = encode_event(&e, &mut buf).unwrap();
+    assert!(text(&buf, n).starts_with("E,2,ffffffff,T,waiting_still,waiting_lift*"), "{}", text(&buf, n));
+    let k = EventLine { seq: 3, t_us: 0, event: Event::Killed { from: Mode::Running, reason: KillReason::TrackEnd } };
+    let n = encode_event(&k, &mut buf).unwrap();
+    assert!(text(&buf, n).starts_with("E,3,0,K,running,track_end*"), "{}", text(&buf, n));
+}
+
+#[test]
+fn the_longest_lines_fit_the_published_maxima() {
+    let mut buf = [0u8; 128];
+    let widest = Record {
+        seq: u32::MAX,
+        t_us: u32::MAX,
+        mode: Mode::Killed(KillReason::LimitSwitch),
+        cart_counts: i32::MIN,
+        pendulum_counts: i32::MIN,
+        duty: i16::MIN,
+        limit_switch: true,
+        dropped: u32::MAX,
+        step_cycles: u16::MAX,
+    };
+    assert_eq!(encode_record(&widest, &mut buf), Some(MAX_RECORD_LEN));
+    assert_eq!(
+        text(&buf, MAX_RECORD_LEN).split('*').next().unwrap(),
+        "D,ffffffff,ffffffff,l,-80000000,-80000000,-8000,1,ffffffff,ffff"
+    );
+    let modes = [Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::Running];
+    let mut longest = 0;
+    for from in modes {
+        for to in modes {
+            let e = EventLine { seq: u32::MAX, t_us: u32::MAX, event: Event::Transition { from, to } };
+            longest = longest.max(encode_event(&e, &mut buf).unwrap());
+        }
+        for reason in [KillReason::LimitSwitch, KillReason::TrackEnd, KillReason::Angle] {
+            let e = EventLine { seq: u32::MAX, t_us: u32::MAX, event: Event::Killed { from, reason } };
+            longest = longest.max(encode_event(&e, &mut buf).unwrap());
+        }
+    }
+    assert_eq!(longest, MAX_EVENT_LEN);
+}
+
+#[test]
+fn a_buffer_one_byte_short_gives_none() {
+    let mut buf = [0u8; 128];
+    let n = encode_record(&record(), &mut buf).unwrap();
+    for short in 0..n {
+        assert_eq!(encode_record(&record(), &mut buf[..short]), None, "{short}");
+    }
+    assert_eq!(encode_record(&record(), &mut buf[..n]), Some(n));
+}
+
+#[test]
+fn the_header_carries_every_key_in_decimal() {
+    let mut buf = [0u8; 300];
+    let h = Header {
+        firmware: "firmware-avr/0.1.0",
+        rig_id: "seed",
+        rig_fingerprint: "4f7db08e4ac81fde",
+        gains_hash: 0x0012_abcd,
+        period_us: 2000,
+        baud: 1_000_000,
+        start_mode: Mode::Homing,
+        reset_flags: 1,
+    };
+    let n = encode_header(&h, &mut buf).unwrap();
+    let body = "H,proto=1,fw=firmware-avr/0.1.0,rig=seed,rig_fp=4f7db08e4ac81fde,gains=0012abcd,period_us=2000,baud=1000000,start=homing,reset=1,radix=16,fields=seq;t_us;mode;cart_counts;pendulum_counts;duty_pwm;limit;dropped_lines;step_cycles";
+    assert_eq!(text(&buf, n), format!("{body}*{:02X}\n", crc8(body.as_bytes())));
+    assert_eq!(telemetry::RECORD_FIELDS.split(';').count(), 9);
+}
+
+#[test]
+fn the_gains_hash_is_fnv1a_of_the_f32_bytes() {
+    // FNV-1a 32 of no bytes is the offset basis; one changed bit changes it.
+    let k = [9.35777f32, 2.05238, -0.968795, -1.56884];
+    let mut bytes = Vec::new();
+    for g in k {
+        bytes.extend_from_slice(&g.to_bits().to_le_bytes());
+    }
+    let mut h: u32 = 0x811c9dc5;
+    for b in bytes {
+        h = (h ^ b as u32).wrapping_mul(16777619);
+    }
+    assert_eq!(gains_hash(&k), h);
+    let mut k2 = k;
+    k2[3] = f32::from_bits(k2[3].to_bits() ^ 1);
+    assert_ne!(gains_hash(&k2), h);
+}
+
+#[test]
+fn mode_codes_round_trip() {
+    let all = [
+        Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::Running,
+        Mode::Killed(KillReason::LimitSwitch), Mode::Killed(KillReason::TrackEnd), Mode::Killed(KillReason::Angle),
+    ];
+    for m in all {
+        assert_eq!(telemetry::mode_from_code(telemetry::mode_code(m)), Some(m));
+    }
+    for code in 0..=255u8 {
+        if let Some(m) = telemetry::mode_from_code(code) {
+            assert_eq!(telemetry::mode_code(m), code);
+        }
+    }
+}
