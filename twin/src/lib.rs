@@ -5,6 +5,7 @@
 pub mod cli;
 pub mod gains;
 pub mod plant;
+pub mod record;
 pub mod actuator;
 pub mod board;
 pub mod rng;

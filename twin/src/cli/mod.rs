@@ -9,6 +9,7 @@ use model::Rig;
 pub mod lqr_cmd;
 pub mod model_cmd;
 pub mod run_cmd;
+pub mod suite_cmd;
 
 #[derive(Parser, Debug)]
 #[command(name = "twin", version, about = "Digital twin of a self-balancing cart-pole: model, design, simulate, validate")]
@@ -27,6 +28,9 @@ pub enum Command {
     /// Run one scenario headless and check its pass criteria (exit 0 pass,
     /// 1 a criterion failed, 2 bad input).
     Run(run_cmd::RunArgs),
+    /// Run every scenario in a folder in parallel: a table, JUnit XML, and a
+    /// non-zero exit code if any fails.
+    Suite(suite_cmd::SuiteArgs),
 }
 
 /// Which rig to load: the embedded seed rig unless told otherwise.
@@ -71,5 +75,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
         Command::Model(a) => model_cmd::run(&a),
         Command::Lqr(a) => lqr_cmd::run(&a),
         Command::Run(a) => run_cmd::run(&a),
+        Command::Suite(a) => suite_cmd::run(&a),
     }
 }

@@ -8,7 +8,13 @@ use clap::Args;
 use super::RigArgs;
 use crate::output::{CsvWriter, print_summary, summary_json};
 use crate::scenario::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_NAME, Scenario};
-use crate::sim::{self, Observer};
+use crate::record::Recorder;
+use crate::sim::{self, Observer, RunSetup};
+
+/// Recording rows at the control rate: every control period's worth of physics steps.
+pub fn record_every(setup: &RunSetup) -> u64 {
+    ((setup.control_period_s / setup.physics_dt_s).round() as u64).max(1)
+}
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -25,6 +31,15 @@ pub struct RunArgs {
     /// Write the JSON summary.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Write a Rerun recording (.rrd) of the run.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Stream the run live to a Rerun viewer spawned from PATH.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Recording rows every this many seconds (default: every control period).
+    #[arg(long, value_name = "S")]
+    pub rrd_period: Option<f64>,
     /// Print nothing but errors (the exit code tells pass/fail).
     #[arg(long, short)]
     pub quiet: bool,
@@ -40,6 +55,16 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
     };
     let rig = args.rig.load()?;
     let setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
+    let every = match args.rrd_period {
+        Some(p) if p.is_finite() && p > 0.0 => ((p / setup.physics_dt_s).round() as u64).max(1),
+        Some(p) => return Err(format!("--rrd-period {p}: expected a period > 0 s")),
+        None => record_every(&setup),
+    };
+    let mut recorder = match (&args.rrd, args.spawn) {
+        (Some(p), _) => Some(Recorder::create(p, &setup.rig, &scenario.name, every)?),
+        (None, true) => Some(Recorder::spawn(&setup.rig, &scenario.name, every)?),
+        (None, false) => None,
+    };
     let mut csv = match &args.csv {
         Some(p) => Some(CsvWriter::create(p, scenario.output.csv_period_s)?),
         None => None,
@@ -49,8 +74,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         if let Some(c) = csv.as_mut() {
             observers.push(c);
         }
+        if let Some(r) = recorder.as_mut() {
+            observers.push(r);
+        }
         sim::run(&setup, &mut observers)?
     };
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
     if let Some(c) = csv {
         c.finish()?;
     }
