@@ -166,7 +166,14 @@ impl Recorder {
             let e3 = format!("rig3d/{base}");
             match s.kind {
                 ShapeKind::Rect { half_x_m, half_y_m } => {
-                    let (hx, hy) = (half_x_m as f32, half_y_m as f32);
+                    let (mut hx, mut hy, mut a) = (half_x_m as f32, half_y_m as f32, a);
+                    // A quarter turn is the same rectangle with its sides swapped
+                    // (URDF cylinders along z come out that way): draw it as a box.
+                    let quarter = std::f32::consts::FRAC_PI_2;
+                    if (a.abs() - quarter).abs() < 1e-6 {
+                        std::mem::swap(&mut hx, &mut hy);
+                        a = 0.0;
+                    }
                     if a.abs() < 1e-6 {
                         self.rec
                             .log_static(e2.as_str(), &rerun::Boxes2D::from_centers_and_half_sizes([(x, y)], [(hx, hy)]).with_colors([color]))

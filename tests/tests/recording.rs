@@ -1,0 +1,94 @@
+//! `twin run --rrd` writes a recording the Rerun SDK reads back with the
+//! entities, components and row counts the run implies.
+//!
+//! Reading needs the Rerun SDK (PyPI rerun-sdk 0.36.3): `.ci/run` installs it
+//! in target/ci/venv and sets RERUN_PYTHON; elsewhere the test skips visibly.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use serde_json::Value;
+use workspace_tests::{repo_root, scratch, twin};
+
+fn rerun_python() -> Option<PathBuf> {
+    let candidates = [std::env::var_os("RERUN_PYTHON").map(PathBuf::from), Some(repo_root().join("target/ci/venv/bin/python"))];
+    for c in candidates.into_iter().flatten() {
+        let ok = Command::new(&c).args(["-c", "import rerun.experimental"]).output().is_ok_and(|o| o.status.success());
+        if ok {
+            return Some(c);
+        }
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("under CI the Rerun SDK must be installed (RERUN_PYTHON or target/ci/venv)");
+    }
+    None
+}
+
+fn summary(python: &PathBuf, rrd: &std::path::Path) -> Value {
+    let out = Command::new(python).arg(repo_root().join("tests/py/rrd_summary.py")).arg(rrd).output().expect("python runs");
+    assert!(out.status.success(), "rrd_summary.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON summary")
+}
+
+#[test]
+fn default_run_recording_has_the_rig_the_signals_and_one_row_per_control_period() {
+    let Some(python) = rerun_python() else {
+        eprintln!("SKIPPED default_run_recording...: the Rerun SDK (pip install rerun-sdk==0.36.3) is not available; set RERUN_PYTHON");
+        return;
+    };
+    let dir = scratch("recording_default");
+    let rrd = dir.join("run.rrd");
+    let json = dir.join("run.json");
+    let out = twin(&["run", "--rrd", rrd.to_str().unwrap(), "--json", json.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let steps = run["steps"].as_u64().unwrap();
+    let every = (run["control_period_s"].as_f64().unwrap() / run["physics_dt_s"].as_f64().unwrap()).round() as u64;
+    let rows = steps.div_ceil(every);
+
+    let s = summary(&python, &rrd);
+    let entity = |p: &str| s.get(p).unwrap_or_else(|| panic!("no entity {p} in the recording; have {:?}", s.as_object().unwrap().keys().collect::<Vec<_>>()));
+    for p in [
+        "/plots/angle/theta", "/plots/angle/theta_est", "/plots/angle/theta_dot", "/plots/angle/theta_dot_est",
+        "/plots/position/x", "/plots/position/x_est", "/plots/position/x_dot", "/plots/position/x_dot_est",
+        "/plots/force/force", "/plots/force/duty", "/plots/motor/current", "/plots/motor/voltage",
+        "/plots/encoders/cart_counts", "/plots/encoders/pendulum_counts", "/plots/mode",
+    ] {
+        let e = entity(p);
+        assert_eq!(e["rows"].as_u64(), Some(rows), "{p}");
+        assert_eq!(e["timelines"], serde_json::json!(["sim_time"]), "{p}");
+        assert!(e["components"].as_array().unwrap().iter().any(|c| c == "Scalars:scalars"), "{p}");
+    }
+    for p in ["/rig/cart", "/rig/cart/pendulum", "/rig3d/cart", "/rig3d/cart/pendulum"] {
+        assert_eq!(entity(p)["rows"].as_u64(), Some(rows), "{p}");
+    }
+    assert_eq!(entity("/rig/force")["rows"].as_u64(), Some(rows));
+    // The geometry from the URDF: rail and two stops, the cart, rod and bob.
+    for p in ["/rig/fixed/0", "/rig/fixed/1", "/rig/fixed/2", "/rig/cart/0", "/rig/cart/pendulum/0", "/rig/cart/pendulum/1", "/rig3d/cart/pendulum/1"] {
+        assert_eq!(entity(p)["static"], Value::Bool(true), "{p}");
+    }
+    assert!(entity("/rig/limit_switch")["rows"].as_u64().unwrap() >= 1);
+    // Size: a 10 s run at the default rate stays under 3 MB.
+    let bytes = std::fs::metadata(&rrd).unwrap().len();
+    assert!(bytes < 3_000_000, "{bytes} bytes");
+}
+
+#[test]
+fn startup_recording_logs_every_transition_and_the_switch() {
+    let Some(python) = rerun_python() else {
+        eprintln!("SKIPPED startup_recording...: the Rerun SDK is not available; set RERUN_PYTHON");
+        return;
+    };
+    let dir = scratch("recording_startup");
+    let rrd = dir.join("startup.rrd");
+    let json = dir.join("startup.json");
+    let out = twin(&["run", "scenarios/startup-sequence.toml", "--rrd", rrd.to_str().unwrap(), "--json", json.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let events = run["events"].as_array().unwrap().len() as u64;
+    assert!(events >= 5, "homing → backing off → centring → still → lift → running: {events}");
+    let s = summary(&python, &rrd);
+    assert_eq!(s["/events"]["rows"].as_u64(), Some(events));
+    // Pressed during homing, released when backing off: at least three states logged.
+    assert!(s["/rig/limit_switch"]["rows"].as_u64().unwrap() >= 3, "{}", s["/rig/limit_switch"]);
+}
