@@ -59,15 +59,15 @@ fn default_run_recording_has_the_rig_the_signals_and_one_row_per_control_period(
         assert_eq!(e["timelines"], serde_json::json!(["sim_time"]), "{p}");
         assert!(e["components"].as_array().unwrap().iter().any(|c| c == "Scalars:scalars"), "{p}");
     }
-    for p in ["/rig/cart", "/rig/cart/pendulum", "/rig3d/cart", "/rig3d/cart/pendulum"] {
+    for p in ["/rig/plane/cart", "/rig/plane/cart/pendulum", "/rig3d/cart", "/rig3d/cart/pendulum"] {
         assert_eq!(entity(p)["rows"].as_u64(), Some(rows), "{p}");
     }
-    assert_eq!(entity("/rig/force")["rows"].as_u64(), Some(rows));
+    assert_eq!(entity("/rig/plane/force")["rows"].as_u64(), Some(rows));
     // The geometry from the URDF: rail and two stops, the cart, rod and bob.
-    for p in ["/rig/fixed/0", "/rig/fixed/1", "/rig/fixed/2", "/rig/cart/0", "/rig/cart/pendulum/0", "/rig/cart/pendulum/1", "/rig3d/cart/pendulum/1"] {
+    for p in ["/rig/plane/fixed/0", "/rig/plane/fixed/1", "/rig/plane/fixed/2", "/rig/plane/cart/0", "/rig/plane/cart/pendulum/0", "/rig/plane/cart/pendulum/1", "/rig3d/cart/pendulum/1"] {
         assert_eq!(entity(p)["static"], Value::Bool(true), "{p}");
     }
-    assert!(entity("/rig/limit_switch")["rows"].as_u64().unwrap() >= 1);
+    assert!(entity("/rig/plane/limit_switch")["rows"].as_u64().unwrap() >= 1);
     // Size: a 10 s run at the default rate stays under 3 MB.
     let bytes = std::fs::metadata(&rrd).unwrap().len();
     assert!(bytes < 3_000_000, "{bytes} bytes");
@@ -90,5 +90,5 @@ fn startup_recording_logs_every_transition_and_the_switch() {
     let s = summary(&python, &rrd);
     assert_eq!(s["/events"]["rows"].as_u64(), Some(events));
     // Pressed during homing, released when backing off: at least three states logged.
-    assert!(s["/rig/limit_switch"]["rows"].as_u64().unwrap() >= 3, "{}", s["/rig/limit_switch"]);
+    assert!(s["/rig/plane/limit_switch"]["rows"].as_u64().unwrap() >= 3, "{}", s["/rig/plane/limit_switch"]);
 }

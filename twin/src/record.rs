@@ -4,11 +4,12 @@
 //!
 //! | entity | what |
 //! |---|---|
-//! | `rig/fixed/*` | rail and end stops (static), from the URDF geometry |
-//! | `rig/limit_switch` | the switch's actuation region, red while pressed |
-//! | `rig/cart` | transform: the cart's x; its shapes below it |
-//! | `rig/cart/pendulum` | transform: pivot offset and θ; rod and bob below it |
-//! | `rig/force` | the applied force as an arrow at the cart |
+//! | `rig/plane` | the motion plane, y up (mirrored for the y-down 2D view) |
+//! | `rig/plane/fixed/*` | rail and end stops (static), from the URDF geometry |
+//! | `rig/plane/limit_switch` | the switch's actuation region, red while pressed |
+//! | `rig/plane/cart` | transform: the cart's x; its shapes below it |
+//! | `rig/plane/cart/pendulum` | transform: pivot offset and θ; rod and bob below it |
+//! | `rig/plane/force` | the applied force as an arrow at the cart |
 //! | `rig3d/...` | the same rig extruded into 3D |
 //! | `plots/angle/*` | θ and θ̇, true and estimated |
 //! | `plots/position/*` | x and ẋ, true and estimated |
@@ -162,7 +163,7 @@ impl Recorder {
             let base = format!("{entity}/{i}");
             let color = rgba8(s.rgba, fallback);
             let (x, y, a) = (s.x_m as f32, s.y_m as f32, s.angle_rad as f32);
-            let e2 = format!("rig/{base}");
+            let e2 = format!("rig/plane/{base}");
             let e3 = format!("rig3d/{base}");
             match s.kind {
                 ShapeKind::Rect { half_x_m, half_y_m } => {
@@ -219,6 +220,8 @@ impl Recorder {
     fn log_rig(&mut self, rig: &Rig) -> Result<(), String> {
         let g = &rig.mechanics.geometry;
         self.rec.log_static("rig3d", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()).map_err(err)?;
+        // 2D views draw y downward; the rig's plane has y up, so mirror it once.
+        self.rec.log_static("rig/plane", &rerun::Transform3D::from_scale((1.0, -1.0, 1.0))).map_err(err)?;
         self.log_shapes("fixed", &g.fixed_visual, 0.02, [150, 150, 160, 255])?;
         self.log_shapes("cart", &g.cart_visual, 0.03, [230, 120, 30, 255])?;
         self.log_shapes("cart/pendulum", &g.pendulum_visual, 0.004, [60, 90, 190, 255])?;
@@ -244,7 +247,7 @@ impl Recorder {
         let color = if pressed { rerun::Color::from_rgb(230, 30, 30) } else { rerun::Color::from_rgb(40, 160, 60) };
         self.rec.set_duration_secs(TIMELINE, t_s);
         self.rec
-            .log("rig/limit_switch", &rerun::Boxes2D::from_centers_and_half_sizes([(c[0], c[1])], [(h[0], h[1])]).with_colors([color]))
+            .log("rig/plane/limit_switch", &rerun::Boxes2D::from_centers_and_half_sizes([(c[0], c[1])], [(h[0], h[1])]).with_colors([color]))
             .map_err(err)?;
         self.rec
             .log(
@@ -280,7 +283,7 @@ impl Recorder {
         }
         let translations: Vec<rerun::components::Translation3D> = cols.cart_x.iter().map(|&x| rerun::components::Translation3D::new(x as f32, 0.0, 0.0)).collect();
         self.rec
-            .send_columns("rig/cart", [time()], rerun::Transform3D::update_fields().with_many_translation(translations.clone()).columns_of_unit_batches().map_err(err)?)
+            .send_columns("rig/plane/cart", [time()], rerun::Transform3D::update_fields().with_many_translation(translations.clone()).columns_of_unit_batches().map_err(err)?)
             .map_err(err)?;
         self.rec
             .send_columns("rig3d/cart", [time()], rerun::Transform3D::update_fields().with_many_translation(translations).columns_of_unit_batches().map_err(err)?)
@@ -293,7 +296,7 @@ impl Recorder {
         let n = cols.theta.len();
         self.rec
             .send_columns(
-                "rig/cart/pendulum",
+                "rig/plane/cart/pendulum",
                 [time()],
                 rerun::Transform3D::update_fields()
                     .with_many_translation(vec![rerun::components::Translation3D::new(px, py, 0.0); n])
@@ -317,7 +320,7 @@ impl Recorder {
         let vectors: Vec<rerun::Vector2D> = cols.force.iter().map(|&f| rerun::Vector2D::from([(f * ARROW_M_PER_N) as f32, 0.0])).collect();
         self.rec
             .send_columns(
-                "rig/force",
+                "rig/plane/force",
                 [time()],
                 rerun::Arrows2D::update_fields().with_vectors(vectors).with_origins(origins).columns_of_unit_batches().map_err(err)?,
             )
