@@ -88,6 +88,9 @@ pub struct Header<'a> {
     pub gains_hash: u32,
     /// The control period in µs.
     pub period_us: u32,
+    /// From the input sample to the instant the new duty reaches the motor
+    /// pin, in µs (the firmware's fixed sample-to-PWM delay).
+    pub latency_us: u32,
     /// The UART baud rate.
     pub baud: u32,
     /// The first mode after reset (`homing`, or `running` in a bench build).
@@ -112,16 +115,40 @@ pub fn gains_hash(k: &[f32; 4]) -> u32 {
 
 /// CRC-8, polynomial 0x07, initial value 0 (CRC-8/SMBUS): detects every
 /// single and double bit error and every burst up to 8 bits in a line,
-/// which NMEA's XOR does not. Bitwise, so no table sits in the AVR's RAM.
+/// which NMEA's XOR does not.
 pub fn crc8(bytes: &[u8]) -> u8 {
     let mut crc: u8 = 0;
     for &b in bytes {
-        crc ^= b;
-        for _ in 0..8 {
-            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
-        }
+        crc = crc8_update(crc, b);
     }
     crc
+}
+
+/// CRC-8/SMBUS of each nibble value shifted through the register: 16 bytes
+/// (the AVR keeps constants in RAM, so no 256-byte table).
+const CRC8_NIBBLE: [u8; 16] = {
+    let mut table = [0u8; 16];
+    let mut n = 0;
+    while n < 16 {
+        let mut crc = (n as u8) << 4;
+        let mut bit = 0;
+        while bit < 4 {
+            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
+            bit += 1;
+        }
+        table[n] = crc;
+        n += 1;
+    }
+    table
+};
+
+/// One byte into the CRC, a nibble at a time (4 constant shifts and two
+/// lookups instead of 8 conditional steps).
+#[inline]
+pub fn crc8_update(crc: u8, byte: u8) -> u8 {
+    let crc = crc ^ byte;
+    let crc = (crc << 4) ^ CRC8_NIBBLE[(crc >> 4) as usize];
+    (crc << 4) ^ CRC8_NIBBLE[(crc >> 4) as usize]
 }
 
 /// One-character mode code of a record. Lower case: killed, with the reason.
@@ -170,6 +197,7 @@ pub fn kill_reason_from_name(name: &[u8]) -> Option<KillReason> {
 }
 
 const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
+const HEX_LOWER: &[u8; 16] = b"0123456789abcdef";
 
 /// Bounds-checked appends into the caller's buffer; after the first
 /// overflow every append is ignored and `finish` returns `None`.
@@ -206,20 +234,22 @@ impl<'a> Writer<'a> {
         self.byte(b',');
     }
 
-    /// Lower-case hex, no leading zeros ("0" for zero).
+    /// Lower-case hex, no leading zeros ("0" for zero). Works on bytes with
+    /// constant shifts: the AVR has no barrel shifter, and a variable 32-bit
+    /// shift is a loop.
     fn hex_u32(&mut self, v: u32) {
-        let mut shift: u32 = 28;
-        // Skip leading zero nibbles, keeping at least the last one.
-        while shift > 0 && (v >> shift) & 0xf == 0 {
-            shift -= 4;
-        }
-        loop {
-            let nibble = ((v >> shift) & 0xf) as u8;
-            self.byte(if nibble < 10 { b'0' + nibble } else { b'a' + nibble - 10 });
-            if shift == 0 {
-                break;
+        let mut started = false;
+        for (i, byte) in v.to_be_bytes().into_iter().enumerate() {
+            let last = i == 3;
+            for nibble in [byte >> 4, byte & 0xf] {
+                started |= nibble != 0;
+                if started {
+                    self.byte(HEX_LOWER[nibble as usize]);
+                }
             }
-            shift -= 4;
+            if last && !started {
+                self.byte(b'0');
+            }
         }
     }
 
@@ -332,12 +362,14 @@ pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
     w.bytes(header.rig_fingerprint.as_bytes());
     w.bytes(b",gains=");
     // Fixed width: a hash, not a quantity.
-    for shift in [28u32, 24, 20, 16, 12, 8, 4, 0] {
-        let nibble = ((header.gains_hash >> shift) & 0xf) as u8;
-        w.byte(if nibble < 10 { b'0' + nibble } else { b'a' + nibble - 10 });
+    for byte in header.gains_hash.to_be_bytes() {
+        w.byte(HEX_LOWER[(byte >> 4) as usize]);
+        w.byte(HEX_LOWER[(byte & 0xf) as usize]);
     }
     w.bytes(b",period_us=");
     w.dec_u32(header.period_us);
+    w.bytes(b",latency_us=");
+    w.dec_u32(header.latency_us);
     w.bytes(b",baud=");
     w.dec_u32(header.baud);
     w.bytes(b",start=");

@@ -105,12 +105,13 @@ fn the_header_carries_every_key_in_decimal() {
         rig_fingerprint: "4f7db08e4ac81fde",
         gains_hash: 0x0012_abcd,
         period_us: 2000,
+        latency_us: 1000,
         baud: 1_000_000,
         start_mode: Mode::Homing,
         reset_flags: 1,
     };
     let n = encode_header(&h, &mut buf).unwrap();
-    let body = "H,proto=1,fw=firmware-avr/0.1.0,rig=seed,rig_fp=4f7db08e4ac81fde,gains=0012abcd,period_us=2000,baud=1000000,start=homing,reset=1,radix=16,fields=seq;t_us;mode;cart_counts;pendulum_counts;duty_pwm;limit;dropped_lines;step_cycles";
+    let body = "H,proto=1,fw=firmware-avr/0.1.0,rig=seed,rig_fp=4f7db08e4ac81fde,gains=0012abcd,period_us=2000,latency_us=1000,baud=1000000,start=homing,reset=1,radix=16,fields=seq;t_us;mode;cart_counts;pendulum_counts;duty_pwm;limit;dropped_lines;step_cycles";
     assert_eq!(text(&buf, n), format!("{body}*{:02X}\n", crc8(body.as_bytes())));
     assert_eq!(telemetry::RECORD_FIELDS.split(';').count(), 9);
 }
@@ -147,4 +148,24 @@ fn mode_codes_round_trip() {
             assert_eq!(telemetry::mode_code(m), code);
         }
     }
+}
+
+#[test]
+fn the_nibble_crc_matches_the_bitwise_definition() {
+    fn bitwise(bytes: &[u8]) -> u8 {
+        let mut crc = 0u8;
+        for &b in bytes {
+            crc ^= b;
+            for _ in 0..8 {
+                crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
+            }
+        }
+        crc
+    }
+    for b in 0..=255u8 {
+        assert_eq!(crc8(&[b]), bitwise(&[b]));
+        assert_eq!(crc8(&[b, 0x5a, b ^ 0xff]), bitwise(&[b, 0x5a, b ^ 0xff]));
+    }
+    let line = b"D,ffffffff,ffffffff,l,-80000000,-80000000,-8000,1,ffffffff,ffff";
+    assert_eq!(crc8(line), bitwise(line));
 }

@@ -32,6 +32,8 @@ pub struct HeaderLine {
     pub gains_hash: u32,
     /// `period_us=`: the control period.
     pub period_us: u32,
+    /// `latency_us=`: from the input sample to the new duty on the pin.
+    pub latency_us: u32,
     /// `baud=`: the UART baud rate.
     pub baud: u32,
     /// `start=`: the mode after reset.
@@ -303,6 +305,7 @@ fn parse_header(text: &str) -> Result<HeaderLine, LineError> {
     }
     let gains_hash = u32::from_str_radix(gains, 16).map_err(|_| field_error("gains", gains, "hex"))?;
     let period_us = dec_u32("period_us", take("period_us")?)?;
+    let latency_us = dec_u32("latency_us", take("latency_us")?)?;
     let baud = dec_u32("baud", take("baud")?)?;
     let start = take("start")?;
     let start_mode = telemetry::mode_from_name(start.as_bytes())
@@ -327,6 +330,7 @@ fn parse_header(text: &str) -> Result<HeaderLine, LineError> {
         rig_fingerprint,
         gains_hash,
         period_us,
+        latency_us,
         baud,
         start_mode,
         reset_flags,

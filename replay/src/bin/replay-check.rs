@@ -53,8 +53,8 @@ fn main() -> ExitCode {
     let mut failures: Vec<String> = Vec::new();
     match &s.header {
         Some(h) => println!(
-            "header: proto {} fw {} rig {} (fingerprint {}) gains {:08x} period {} us baud {} start {} reset flags {}",
-            h.protocol, h.firmware, h.rig_id, h.rig_fingerprint, h.gains_hash, h.period_us, h.baud,
+            "header: proto {} fw {} rig {} (fingerprint {}) gains {:08x} period {} us latency {} us baud {} start {} reset flags {}",
+            h.protocol, h.firmware, h.rig_id, h.rig_fingerprint, h.gains_hash, h.period_us, h.latency_us, h.baud,
             h.start_mode.as_str(), h.reset_flags),
         None => failures.push("no valid header line".to_string()),
     }

@@ -1,0 +1,176 @@
+//! Computes the firmware's constants from the rig, on the host.
+//!
+//! Reads the rig folder (`rig.toml`, the URDF it names, and its gains file)
+//! through `model` and maps it with `controllers::design::controller_config`,
+//! the very function the twin uses, then writes `$OUT_DIR/rig_config.rs`
+//! (`include!`d by main.rs): the `ControllerConfig` bit for bit, the rig id
+//! and fingerprint, the gains hash for the log header, and the timer values.
+//! No gain is ever copied by hand.
+//!
+//! Environment (all optional):
+//! - `FIRMWARE_RIG_DIR`: the rig folder (default `../model/rigs/seed`);
+//! - `FIRMWARE_GAINS`: a gains file instead of the one rig.toml names;
+//! - `FIRMWARE_ALLOW_GAINS_MISMATCH=1`: accept gains whose rig stamp differs
+//!   from the rig (a warning instead of an error);
+//! - `FIRMWARE_LATENCY_US`: the sample-to-PWM latency in whole µs instead of
+//!   max(rig.toml's control.latency_s, 1000 µs);
+//! - `FIRMWARE_SIM_CYCLES`: control cycles before a `sim` build halts
+//!   (default 1500 = 3 s at 2 ms).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use controllers::design::{EstimatorChoice, GainsFile, config_rust_expr, controller_config};
+use controllers::telemetry::gains_hash;
+use model::Rig;
+
+/// The Uno's crystal.
+const F_CPU_HZ: f64 = 16_000_000.0;
+/// Least time from the input sample to the period boundary: the control step
+/// must finish inside it (Running: ≈13 500 cycles measured in simavr).
+const STEP_ROOM_US: f64 = 1000.0;
+
+fn fail(message: String) -> ! {
+    // A build script's panic prints the message with the build output.
+    panic!("\n\nfirmware-avr build.rs: {message}\n\n");
+}
+
+/// Strings that go into the log header must not break its syntax.
+fn header_safe(key: &str, value: &str) {
+    let ok = !value.is_empty()
+        && value.len() <= 24
+        && value.bytes().all(|b| b.is_ascii_graphic() && !matches!(b, b',' | b'*' | b'=' | b';'));
+    if !ok {
+        fail(format!("{key} = {value:?}: the log header needs 1..=24 printable ASCII characters without , * = ;"));
+    }
+}
+
+fn main() {
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    for var in ["FIRMWARE_RIG_DIR", "FIRMWARE_GAINS", "FIRMWARE_LATENCY_US", "FIRMWARE_ALLOW_GAINS_MISMATCH", "FIRMWARE_SIM_CYCLES"] {
+        println!("cargo:rerun-if-env-changed={var}");
+    }
+    let rig_dir = match std::env::var_os("FIRMWARE_RIG_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => manifest.join("../model/rigs/seed"),
+    };
+    let rig = Rig::load_dir(&rig_dir).unwrap_or_else(|e| fail(format!("rig folder {}: {e}", rig_dir.display())));
+    let hardware = rig.hardware.as_ref().unwrap_or_else(|| fail(format!("{}: no hardware profile", rig_dir.display())));
+    println!("cargo:rerun-if-changed={}", rig_dir.join("rig.toml").display());
+    println!("cargo:rerun-if-changed={}", rig_dir.join(&hardware.urdf).display());
+
+    let (gains_path, gains_text) = match std::env::var_os("FIRMWARE_GAINS") {
+        Some(p) => {
+            let p = PathBuf::from(p);
+            let text = std::fs::read_to_string(&p).unwrap_or_else(|e| fail(format!("{}: cannot read: {e}", p.display())));
+            (p, text)
+        }
+        None => rig.default_gains.clone().unwrap_or_else(|| {
+            fail(format!("{}: rig.toml names no gains file; set FIRMWARE_GAINS", rig_dir.display()))
+        }),
+    };
+    println!("cargo:rerun-if-changed={}", gains_path.display());
+    let gains = GainsFile::from_toml_str(&gains_text, &gains_path.display().to_string())
+        .unwrap_or_else(|e| fail(e.to_string()));
+    check_stamp(&gains, &gains_path, &rig);
+
+    // The loop runs at the rig's control period; a discrete gain must have
+    // been designed for exactly that period.
+    let period_s = hardware.control.period_s.value;
+    if let Some(p) = gains.period_s {
+        if (p - period_s).abs() > 1e-12 {
+            fail(format!("{}: designed for a {p} s period, but rig.toml's control.period_s is {period_s} s", gains_path.display()));
+        }
+    } else {
+        println!("cargo:warning={}: a continuous-time gain, flashed for the {period_s} s loop", gains_path.display());
+    }
+
+    let config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
+        .unwrap_or_else(|e| fail(format!("{}: {e}", rig_dir.display())));
+
+    // Timer1 runs at the CPU clock; one PWM period is one control period, so
+    // it must be a whole number of cycles that fits the 16-bit counter.
+    let period_cycles = period_s * F_CPU_HZ;
+    if period_cycles.fract() != 0.0 || !(1024.0..=65536.0).contains(&period_cycles) {
+        fail(format!("control.period_s = {period_s} s is {period_cycles} cycles at 16 MHz: expected a whole number in 1024..=65536 (Timer1, prescaler 1)"));
+    }
+    let period_cycles = period_cycles as u32;
+    if period_cycles % 16 != 0 {
+        fail(format!("control.period_s = {period_s} s: expected a whole number of microseconds"));
+    }
+    // The inputs are sampled `lead` before the period boundary at which the
+    // hardware loads the new duty, so the sample-to-motor latency is fixed.
+    // It is the rig's control.latency_s, unless the control step needs more
+    // room than that: the measured Running step (docs/firmware.md) is ≈13 500
+    // cycles ≈ 0.85 ms, so the lead is at least STEP_ROOM_US. A step that
+    // overran the lead would apply its duty one period late.
+    let rig_latency_us = (hardware.control.latency_s.value * 1e6).round();
+    let lead_us = match std::env::var("FIRMWARE_LATENCY_US") {
+        Ok(v) => v.parse::<f64>().ok().filter(|x| x.fract() == 0.0)
+            .unwrap_or_else(|| fail(format!("FIRMWARE_LATENCY_US = {v:?}: expected whole microseconds"))),
+        Err(_) => {
+            if rig_latency_us < STEP_ROOM_US {
+                println!("cargo:warning=rig.toml control.latency_s = {} s is shorter than the control step needs; the firmware samples {STEP_ROOM_US} µs before the duty takes effect (header latency_us); model that latency in the twin", hardware.control.latency_s.value);
+            }
+            rig_latency_us.max(STEP_ROOM_US)
+        }
+    };
+    let lead_cycles = lead_us * 16.0;
+    if !(lead_us >= 128.0 && lead_cycles < period_cycles as f64) {
+        fail(format!("sample-to-PWM latency {lead_us} µs: expected at least 128 µs (room for the control step) and less than the period"));
+    }
+    let sample_compare = period_cycles - lead_cycles as u32;
+    let latency_us = lead_us as u32;
+
+    let sim_cycles: u32 = match std::env::var("FIRMWARE_SIM_CYCLES") {
+        Ok(v) => v.parse().unwrap_or_else(|_| fail(format!("FIRMWARE_SIM_CYCLES = {v:?}: expected a whole number"))),
+        Err(_) => 1500,
+    };
+
+    header_safe("rig id", &rig.id);
+    let fingerprint = rig.fingerprint();
+    header_safe("rig fingerprint", &fingerprint);
+    let hash = gains_hash(&config.gains.k);
+
+    let mut out = String::new();
+    let w = &mut out;
+    writeln!(w, "// Written by build.rs from {} and {}; do not edit.", rig_dir.display(), gains_path.display()).unwrap();
+    writeln!(w, "/// The controller's constants, from the rig through `controllers::design::controller_config`.").unwrap();
+    writeln!(w, "pub const CONFIG: ::controllers::ControllerConfig = {};", config_rust_expr(&config)).unwrap();
+    writeln!(w, "/// rig.toml's id.").unwrap();
+    writeln!(w, "pub const RIG_ID: &str = {:?};", rig.id).unwrap();
+    writeln!(w, "/// `model::Rig::fingerprint` of the rig.").unwrap();
+    writeln!(w, "pub const RIG_FINGERPRINT: &str = {fingerprint:?};").unwrap();
+    writeln!(w, "/// `controllers::telemetry::gains_hash` of CONFIG.gains.k (design method {:?}).", gains.method).unwrap();
+    writeln!(w, "pub const GAINS_HASH: u32 = 0x{hash:08x};").unwrap();
+    writeln!(w, "/// The control period = the PWM period, in CPU cycles and µs.").unwrap();
+    writeln!(w, "pub const PERIOD_CYCLES: u32 = {period_cycles};").unwrap();
+    writeln!(w, "pub const PERIOD_US: u32 = {};", period_cycles / 16).unwrap();
+    writeln!(w, "/// Timer1 count at which the inputs are sampled, {lead_cycles} cycles before the duty takes effect.").unwrap();
+    writeln!(w, "pub const SAMPLE_COMPARE: u16 = {sample_compare};").unwrap();
+    writeln!(w, "/// Sample-to-PWM latency, µs (the header's latency_us).").unwrap();
+    writeln!(w, "pub const LATENCY_US: u32 = {latency_us};").unwrap();
+    writeln!(w, "/// [driver] direction_low_is_positive_x.").unwrap();
+    writeln!(w, "pub const DIRECTION_LOW_IS_POSITIVE_X: bool = {};", hardware.driver.direction_low_is_positive_x).unwrap();
+    writeln!(w, "/// Control cycles before a `sim` build halts.").unwrap();
+    writeln!(w, "#[allow(dead_code)]\npub const SIM_CYCLES: u32 = {sim_cycles};").unwrap();
+
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    let path = out_dir.join("rig_config.rs");
+    std::fs::write(&path, out).unwrap_or_else(|e| fail(format!("{}: {e}", path.display())));
+}
+
+fn check_stamp(gains: &GainsFile, path: &Path, rig: &Rig) {
+    let fingerprint = rig.fingerprint();
+    if gains.rig.fingerprint == fingerprint && gains.rig.id == rig.id {
+        return;
+    }
+    let message = format!(
+        "{} was designed for rig '{}' (fingerprint {}), not for rig '{}' (fingerprint {})",
+        path.display(), gains.rig.id, gains.rig.fingerprint, rig.id, fingerprint);
+    if std::env::var("FIRMWARE_ALLOW_GAINS_MISMATCH").as_deref() == Ok("1") {
+        println!("cargo:warning={message}");
+    } else {
+        fail(format!("{message}; redesign the gains (twin lqr --out) or set FIRMWARE_ALLOW_GAINS_MISMATCH=1"));
+    }
+}
