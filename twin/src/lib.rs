@@ -4,6 +4,7 @@
 
 pub mod cli;
 pub mod gains;
+pub mod margins;
 pub mod plant;
 pub mod record;
 pub mod actuator;

@@ -441,16 +441,36 @@ impl Scenario {
     }
 }
 
-/// Byte offset of `a.b.c`'s last segment as a key in the text, for error positions.
+/// Byte offset of `a.b.c`'s last segment as a key in the text, for error
+/// positions: inside the table `[a.b]` when the text has it (two tables may
+/// both have a `kind`), else the first line with that key.
 fn find_key(text: &str, dotted: &str) -> Option<usize> {
-    let key = dotted.rsplit('.').next()?;
+    let (table, key) = match dotted.rsplit_once('.') {
+        Some((t, k)) => (t, k),
+        None => ("", dotted),
+    };
+    let is_key = |t: &str| t.starts_with(key) && t[key.len()..].trim_start().starts_with('=');
+    let is_header = |t: &str| t.starts_with(&format!("[{key}]")) || t.starts_with(&format!("[[{key}]]"));
+    let mut current = String::new();
     let mut offset = 0;
+    let mut anywhere = None;
     for line in text.split_inclusive('\n') {
         let t = line.trim_start();
-        if t.starts_with(key) && t[key.len()..].trim_start().starts_with('=') || t.starts_with(&format!("[{key}]")) || t.starts_with(&format!("[[{key}]]")) {
-            return Some(offset + (line.len() - t.len()));
+        let at = offset + (line.len() - t.len());
+        if let Some(h) = t.strip_prefix('[') {
+            let name = h.trim_start_matches('[').split(']').next().unwrap_or("").trim();
+            // A table header, not a line of a multi-line array.
+            if !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c)) {
+                current = name.to_string();
+            }
+        }
+        if is_key(t) || is_header(t) {
+            if is_header(t) || current == table {
+                return Some(at);
+            }
+            anywhere.get_or_insert(at);
         }
         offset += line.len();
     }
-    None
+    anywhere
 }
