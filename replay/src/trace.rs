@@ -1,0 +1,70 @@
+//! A recorded run in one form, whatever file it came from: sample times,
+//! the cart position (and the pendulum angle when the log has it) and the
+//! command held from each sample to the next.
+
+use controllers::Mode;
+use controllers::telemetry::Record;
+
+use crate::line::HeaderLine;
+use crate::stream::DamageReport;
+
+/// The firmware-log part of a trace: what closed-loop replay needs.
+#[derive(Debug, Clone)]
+pub struct FirmwareTrace {
+    pub header: HeaderLine,
+    pub segment: usize,
+    /// The segment's records, in order (the good ones).
+    pub records: Vec<Record>,
+    /// Their 1-based line numbers.
+    pub lines: Vec<u64>,
+}
+
+/// One recorded run.
+#[derive(Debug, Clone)]
+pub struct Trace {
+    /// Where it came from, for the report.
+    pub source: String,
+    /// `firmware` or `csv`.
+    pub format: &'static str,
+    /// Sample times from the first sample, s (strictly increasing).
+    pub t_s: Vec<f64>,
+    /// Cart position relative to the first sample, m, along the rig's +x.
+    pub x_m: Vec<f64>,
+    /// Pendulum angle (project convention: 0 upright, π hanging), rad.
+    pub theta_rad: Option<Vec<f64>>,
+    /// Signed duty (counts of 255, + toward +x) from each sample to the next.
+    pub duty: Vec<i16>,
+    /// The duty came from the file (false: a constant given on the command line).
+    pub duty_recorded: bool,
+    /// The controller's mode per sample (firmware logs).
+    pub modes: Option<Vec<Mode>>,
+    /// Where the command step begins (constant-duty CSV), s.
+    pub step_start_s: Option<f64>,
+    /// The command's latency from the sample to the motor, s.
+    pub latency_s: f64,
+    pub firmware: Option<FirmwareTrace>,
+    pub damage: DamageReport,
+    /// Lines read.
+    pub lines: u64,
+    /// Notes for the report (choices made, assumptions).
+    pub notes: Vec<String>,
+}
+
+impl Trace {
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.t_s.last().copied().unwrap_or(0.0)
+    }
+
+    /// Smallest and largest recorded x (relative to the first sample).
+    pub fn x_range(&self) -> (f64, f64) {
+        self.x_m.iter().fold((0.0f64, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)))
+    }
+}
