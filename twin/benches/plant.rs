@@ -34,7 +34,7 @@ fn run<P: Plant>(plant: &mut P, sim_s: f64) -> f64 {
             plant.set_state(&start);
         }
         let s = plant.state();
-        plant.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0 }, CONTROL_PERIOD_S);
+        plant.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }, CONTROL_PERIOD_S);
     }
     black_box(plant.state());
     t0.elapsed().as_secs_f64()
@@ -104,7 +104,7 @@ fn main() {
             r.set_state(&State { theta_rad: 0.1745, ..State::default() });
             let step = |r: &mut RapierPlant| {
                 let s = r.state();
-                r.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0 }, CONTROL_PERIOD_S);
+                r.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }, CONTROL_PERIOD_S);
             };
             let t0 = Instant::now();
             for _ in 0..(10.0 / CONTROL_PERIOD_S) as usize {
@@ -135,17 +135,17 @@ fn main() {
             let t0 = Instant::now();
             for _ in 0..(10.0 / CONTROL_PERIOD_S) as usize {
                 let s = a.state();
-                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0 }, CONTROL_PERIOD_S);
+                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }, CONTROL_PERIOD_S);
             }
             times[0] = t0.elapsed().as_secs_f64() / 10.0;
             for _ in 0..((SETTLE_S - 10.0) / CONTROL_PERIOD_S) as usize {
                 let s = a.state();
-                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0 }, CONTROL_PERIOD_S);
+                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }, CONTROL_PERIOD_S);
             }
             let t0 = Instant::now();
             for _ in 0..(100.0 / CONTROL_PERIOD_S) as usize {
                 let s = a.state();
-                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0 }, CONTROL_PERIOD_S);
+                a.step(&PlantInput { cart_force_n: lqr(&s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }, CONTROL_PERIOD_S);
             }
             times[1] = t0.elapsed().as_secs_f64() / 100.0;
             println!(

@@ -1,11 +1,13 @@
 //! The deterministic closed loop: plant, actuator, sensors and board, wired
 //! as blocks with typed signals and stepped on one fixed physics grid.
 //!
-//! Every event — a control tick, a command reaching the actuator after the
-//! loop's latency, a push starting or ending, a tap — falls on a physics step,
-//! so a run is a pure function of its setup: same inputs, same bits out. Time
-//! is the step count times the step; the board sees it as the firmware's
-//! `micros()` (a wrapping u32).
+//! Time is exact integer nanoseconds. The physics advances on a fixed step;
+//! control ticks, commands reaching the actuator after the loop's latency,
+//! pushes and taps happen at their own times, inside a step where they fall
+//! there. So a run is a pure function of its setup — same inputs, same bits
+//! out — and the period and latency can be anything (a Monte Carlo sample,
+//! a measured loop). The board sees the time as the firmware's `micros()`
+//! (a wrapping u32).
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -99,30 +101,10 @@ impl RunOutcome {
     }
 }
 
-/// The largest step that puts `period` and `latency` on the grid: 1 ms, or
-/// halved until it divides both; solver iterations scale with it so the
-/// effective step (dt / iterations) stays at the chosen accuracy of 0.25 ms
-/// (docs/fidelity.md).
-fn default_grid(period_s: f64, latency_s: f64) -> (f64, usize) {
-    let mut dt = crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S;
-    let per_iteration = dt / crate::plant::rapier_plant::DEFAULT_SOLVER_ITERATIONS as f64;
-    for _ in 0..12 {
-        if on_grid(period_s, dt) && on_grid(latency_s, dt) {
-            break;
-        }
-        dt *= 0.5;
-    }
-    let iterations = ((dt / per_iteration) - 1e-9).ceil().max(1.0) as usize;
-    (dt, iterations)
-}
-
-fn on_grid(t_s: f64, dt_s: f64) -> bool {
-    let n = t_s / dt_s;
-    (n - n.round()).abs() < 1e-6
-}
-
-fn steps_of(t_s: f64, dt_s: f64) -> u64 {
-    (t_s / dt_s).round().max(0.0) as u64
+/// Integer nanoseconds: every event time is exact, so runs are bit-for-bit
+/// repeatable and no tick drifts against the physics grid.
+pub fn to_ns(t_s: f64) -> u64 {
+    (t_s * 1e9).round().max(0.0) as u64
 }
 
 /// Resolve a scenario against a rig: overrides, gains, timing. `gains_override`
@@ -190,19 +172,10 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         scenario.plant.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S)
     });
     let latency_s = scenario.controller.latency_s.unwrap_or_else(|| rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value));
-    let (grid_dt, grid_iterations) = default_grid(control_period_s, latency_s);
-    let physics_dt_s = scenario.plant.physics_dt_s.unwrap_or(grid_dt);
-    let solver_iterations = scenario.plant.solver_iterations.unwrap_or(if scenario.plant.physics_dt_s.is_some() {
-        crate::plant::rapier_plant::DEFAULT_SOLVER_ITERATIONS
-    } else {
-        grid_iterations
-    });
-    for (what, t) in [("the control period", control_period_s), ("the latency", latency_s)] {
-        if !on_grid(t, physics_dt_s) {
-            return Err(format!(
-                "{}: {what} {t} s is not a whole number of physics steps of {physics_dt_s} s: every event must fall on a step; change plant.physics_dt_s",
-                scenario_path.display()));
-        }
+    let physics_dt_s = scenario.plant.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S);
+    let solver_iterations = scenario.plant.solver_iterations.unwrap_or(crate::plant::rapier_plant::DEFAULT_SOLVER_ITERATIONS);
+    if to_ns(physics_dt_s) == 0 || to_ns(control_period_s) == 0 {
+        return Err(format!("{}: the physics step and the control period must be at least 1 ns", scenario_path.display()));
     }
     if latency_s >= control_period_s + 1e-12 && scenario.controller.kind != ControllerKind::None {
         warnings.push(format!("latency {latency_s} s is not shorter than the control period {control_period_s} s: commands queue up"));
@@ -339,9 +312,18 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
         }
     };
 
-    let total_steps = steps_of(sc.duration_s, dt);
-    let control_every = steps_of(setup.control_period_s, dt).max(1);
-    let latency_steps = steps_of(setup.latency_s, dt);
+    // One exact timeline in integer nanoseconds: physics steps of dt_ns,
+    // control ticks every period_ns, commands reaching the actuator
+    // latency_ns later. Ticks and command switches may fall inside a physics
+    // step: a tick samples the state extrapolated from the step's start (first
+    // order, far below one encoder count at these steps), and the actuator is
+    // integrated piecewise across a switch so the plant gets the step's
+    // average force (exact impulse).
+    let dt_ns = to_ns(dt);
+    let period_ns = to_ns(setup.control_period_s).max(1);
+    let latency_ns = to_ns(setup.latency_s);
+    let end_ns = to_ns(sc.duration_s);
+    let secs = |ns: u64| ns as f64 * 1e-9;
     let mut pending: VecDeque<(u64, Tick)> = VecDeque::new();
     let mut active = Tick {
         command: ActuatorCommand::default(),
@@ -361,75 +343,124 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
         }
         events.push((t, text));
     };
-    // Disturbances on the step grid.
     let pushes: Vec<(u64, u64, f64)> = sc.disturbances.iter().filter_map(|d| match d {
-        Disturbance::CartForce { start_s, duration_s, force_n } => Some((steps_of(*start_s, dt), steps_of(*start_s + *duration_s, dt).max(steps_of(*start_s, dt) + 1), *force_n)),
+        Disturbance::CartForce { start_s, duration_s, force_n } => Some((to_ns(*start_s), to_ns(*start_s + *duration_s), *force_n)),
         _ => None,
     }).collect();
+    // A tap acts at the step boundary nearest its time.
     let taps: Vec<(u64, f64)> = sc.disturbances.iter().filter_map(|d| match d {
-        Disturbance::PendulumImpulse { at_s, impulse_n_s } => Some((steps_of(*at_s, dt), *impulse_n_s)),
+        Disturbance::PendulumImpulse { at_s, impulse_n_s } => Some(((to_ns(*at_s) + dt_ns / 2) / dt_ns, *impulse_n_s)),
         _ => None,
     }).collect();
-    // A killed run goes on for this long (the fall is worth seeing), then stops.
-    let after_kill_steps = steps_of(1.0, dt);
-    let mut stop_at = total_steps;
+    // A killed run goes on for a second (the fall is worth seeing), then stops.
+    let mut stop_ns = end_ns;
+    let mut next_tick_k: u64 = 0;
+    let mut announced_pushes = vec![false; pushes.len()];
 
     let wall = Instant::now();
     let mut n: u64 = 0;
-    while n < stop_at {
-        let t_now = n as f64 * dt;
+    // The previous step's state, for the accelerations a mid-step sample needs.
+    let mut previous: Option<State> = None;
+    loop {
+        let t0 = n * dt_ns;
+        if t0 >= stop_ns {
+            break;
+        }
+        let t1 = t0 + dt_ns;
         let state = plant.state();
-        // Control tick: sample, compute; the command acts after the latency.
-        if n % control_every == 0 {
-            let now_us = ((t_now * 1e6).round() as u64 & 0xffff_ffff) as u32;
-            let tick = control_tick(&mut path, &state, now_us, &actuator, setup);
+        for &(at, j) in &taps {
+            if at == n {
+                plant.apply_pendulum_impulse(j);
+                emit(&mut events, observers, secs(t0), format!("tap on the pendulum: {j:+} N·s"));
+            }
+        }
+        let tapped = taps.iter().any(|&(at, _)| at == n);
+        let state = if tapped { plant.state() } else { state };
+        // Accelerations over the last step (none across a tap, an impulse).
+        let (theta_dd, x_dd) = match previous {
+            Some(p) if !tapped => ((state.theta_dot_rad_s - p.theta_dot_rad_s) / dt, (state.x_dot_m_s - p.x_dot_m_s) / dt),
+            _ => (0.0, 0.0),
+        };
+        // Control ticks inside this step: sample, compute; each command acts
+        // after the latency.
+        while next_tick_k * period_ns < t1 {
+            let tk = next_tick_k * period_ns;
+            next_tick_k += 1;
+            // A tick inside the step samples the state extrapolated to its
+            // time with the last step's accelerations (second order in the lead).
+            let lead = secs(tk - t0);
+            let sampled = if lead == 0.0 {
+                state
+            } else {
+                State {
+                    theta_rad: state.theta_rad + lead * state.theta_dot_rad_s + 0.5 * lead * lead * theta_dd,
+                    theta_dot_rad_s: state.theta_dot_rad_s + lead * theta_dd,
+                    x_m: state.x_m + lead * state.x_dot_m_s + 0.5 * lead * lead * x_dd,
+                    x_dot_m_s: state.x_dot_m_s + lead * x_dd,
+                }
+            };
+            let now_us = ((tk / 1000) & 0xffff_ffff) as u32;
+            let tick = control_tick(&mut path, &sampled, now_us, &actuator, setup);
             if let Some((from, to, reason)) = tick.1 {
                 let text = match reason {
                     Some(r) => format!("KILLED ({}) from {}", r.as_str(), from),
                     None => format!("mode {from} → {to}"),
                 };
-                emit(&mut events, observers, t_now, text);
+                emit(&mut events, observers, secs(tk), text);
             }
-            pending.push_back((n + latency_steps, tick.0));
+            pending.push_back((tk + latency_ns, tick.0));
             latest = tick.0;
         }
-        while let Some((due, _)) = pending.front() {
-            if *due > n {
+        // The actuator, piecewise across command switches within the step.
+        let mut impulse = 0.0;
+        let mut seg_start = t0;
+        let mut out = crate::actuator::ActuatorOutput { force_n: 0.0, current_a: 0.0, voltage_v: 0.0 };
+        loop {
+            while let Some((due, _)) = pending.front() {
+                if *due > seg_start {
+                    break;
+                }
+                if let Some((_, t)) = pending.pop_front() {
+                    active = t;
+                }
+            }
+            let seg_end = pending.front().map_or(t1, |(due, _)| (*due).min(t1));
+            if seg_end > seg_start {
+                let h = secs(seg_end - seg_start);
+                out = actuator.step(active.command, state.x_dot_m_s, h);
+                impulse += out.force_n * h;
+            }
+            seg_start = seg_end;
+            if seg_start >= t1 {
                 break;
             }
-            active = pending.pop_front().map(|p| p.1).unwrap_or(active);
         }
-        for &(at, j) in &taps {
-            if at == n {
-                plant.apply_pendulum_impulse(j);
-                emit(&mut events, observers, t_now, format!("tap on the pendulum: {j:+} N·s"));
-            }
-        }
+        let force_n = impulse / dt;
         let mut disturbance = 0.0;
-        for &(a, b, f) in &pushes {
-            if n >= a && n < b {
-                disturbance += f;
-            }
-            if n == a {
-                emit(&mut events, observers, t_now, format!("push on the cart: {f:+} N for {:.3} s", (b - a) as f64 * dt));
+        for (i, &(a, b, f)) in pushes.iter().enumerate() {
+            let overlap = b.min(t1).saturating_sub(a.max(t0));
+            disturbance += f * overlap as f64 / dt_ns as f64;
+            if overlap > 0 && !announced_pushes[i] {
+                announced_pushes[i] = true;
+                emit(&mut events, observers, secs(a), format!("push on the cart: {f:+} N for {:.3} s", secs(b - a)));
             }
         }
-        let hand = sc.hand.as_ref().map_or(0.0, |h| hand_torque(h, hang_theta, t_now, &state));
-        let out = actuator.step(active.command, state.x_dot_m_s, dt);
-        plant.step(&PlantInput { cart_force_n: out.force_n, cart_disturbance_n: disturbance, pendulum_torque_n_m: hand }, dt);
+        let hand = sc.hand.as_ref().map_or(0.0, |h| hand_torque(h, hang_theta, secs(t0), &state));
+        previous = Some(state);
+        plant.step(&PlantInput { cart_force_n: force_n, cart_disturbance_n: disturbance, pendulum_torque_n_m: hand }, dt);
         n += 1;
         let after = plant.state();
         if !(after.theta_rad.is_finite() && after.x_m.is_finite()) {
-            return Err(format!("the simulation diverged at t = {:.4} s (non-finite state)", n as f64 * dt));
+            return Err(format!("the simulation diverged at t = {:.4} s (non-finite state)", secs(t1)));
         }
         let balancing = match latest.mode {
             Some(m) => m == Mode::Running,
             None => !matches!(path, ControlPath::None) && latest.kill.is_none(),
         };
         let sample = Sample {
-            t_s: n as f64 * dt,
+            t_s: secs(t1),
             state: after,
-            force_n: out.force_n,
+            force_n,
             duty: active.command.duty,
             current_a: out.current_a,
             voltage_v: out.voltage_v,
@@ -449,14 +480,14 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
         for o in observers.iter_mut() {
             o.sample(&sample);
         }
-        if latest.kill.is_some() && stop_at == total_steps {
-            stop_at = (n + after_kill_steps).min(total_steps);
+        if latest.kill.is_some() && stop_ns == end_ns {
+            stop_ns = (t1 + 1_000_000_000).min(end_ns);
         }
     }
     let wall_time_s = wall.elapsed().as_secs_f64();
     let criteria = evaluate(&sc.criteria, &metrics);
     let pass = criteria.iter().all(|c| c.pass);
-    Ok(RunOutcome { metrics, criteria, pass, steps: n, wall_time_s, simulated_s: n as f64 * dt, events })
+    Ok(RunOutcome { metrics, criteria, pass, steps: n, wall_time_s, simulated_s: secs(n * dt_ns), events })
 }
 
 type Transition = (String, String, Option<KillReason>);

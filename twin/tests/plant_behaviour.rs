@@ -17,7 +17,7 @@ fn analytic(rig: &Rig, friction: bool) -> AnalyticPlant {
 }
 
 fn force(f: f64) -> PlantInput {
-    PlantInput { cart_force_n: f, cart_disturbance_n: 0.0 }
+    PlantInput { cart_force_n: f, cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 }
 }
 
 fn run(p: &mut dyn Plant, f: f64, seconds: f64) {

@@ -51,7 +51,7 @@ fn compare(rig: &Rig, opts: PlantOptions, start: State, period_s: f64, control: 
     let mut err = Errors::default();
     for _ in 0..n {
         let (a, b) = (twin.state(), refp.state());
-        let input = |s: &State| PlantInput { cart_force_n: control(s), cart_disturbance_n: 0.0 };
+        let input = |s: &State| PlantInput { cart_force_n: control(s), cart_disturbance_n: 0.0, pendulum_torque_n_m: 0.0 };
         twin.step(&input(&a), period_s);
         refp.step(&input(&b), period_s);
         let (a, b) = (twin.state(), refp.state());

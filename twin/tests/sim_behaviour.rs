@@ -210,8 +210,10 @@ fn first_tick(theta: f64) -> (RunSetup, Sample, f32, i16) {
     let force = controllers::lqr::lqr_force_n(&gains, &est, cfg.force_limit_n);
     let expected = controllers::actuator::force_to_duty(force, 0.0, &cfg);
     let unrounded = controllers::actuator::force_to_volts(force, 0.0, &cfg) / cfg.supply_v * cfg.pwm_max as f32;
-    // The first tick's command reaches the motor after the latency.
-    let latency_steps = (setup.latency_s / setup.physics_dt_s).round() as usize;
+    // The first tick's command reaches the motor after the latency, inside
+    // the physics step that covers that moment; a sample shows the duty
+    // active at the end of its step.
+    let latency_steps = (setup.latency_s / setup.physics_dt_s).floor() as usize;
     let s = trace.samples[latency_steps];
     assert_eq!(s.estimate, Some(est));
     // Before it arrives the motor is off.

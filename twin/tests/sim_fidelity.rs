@@ -82,7 +82,7 @@ fn a_free_swing_about_hanging_on_rapier_tracks_the_analytic_plant() {
                 [plant]\nactuator = \"ideal-force\"\nfriction = false\n[controller]\nkind = \"none\"\n";
     let (setup, r) = run(text, Engine::Rapier);
     let (_, a) = run(text, Engine::Analytic);
-    assert_eq!((setup.physics_dt_s, setup.solver_iterations), (0.0005, 2), "the seed's 0.5 ms latency sets the grid");
+    assert_eq!((setup.physics_dt_s, setup.solver_iterations), (0.001, 4), "the default accuracy: 1 ms × 4 iterations");
     assert!(setup.k.is_none());
     assert!(r.iter().all(|s| s.force_n == 0.0 && s.duty == 0));
     let (dth, dx) = errors(&r, &a);

@@ -133,26 +133,49 @@ fn a_motor_scenario_on_a_bare_urdf_says_it_needs_the_hardware_profile() {
 }
 
 #[test]
-fn a_period_off_the_physics_grid_is_refused_with_a_clear_message() {
+fn periods_and_latencies_off_the_physics_grid_run_at_their_own_times() {
+    // A 2.5 ms period and a 1.3 ms latency on 1 ms physics steps: ticks and
+    // command switches fall inside steps. The same run on 0.1 ms steps puts
+    // every event on the grid. Within a step a tick samples the state
+    // extrapolated from the step's start (second order) and a switch splits
+    // the actuator's impulse exactly, so the two runs agree to a fraction of
+    // the twin's accuracy budget (1e-4 rad closed loop, docs/fidelity.md;
+    // measured 5e-6 rad) — far closer than the latency itself moves the run.
     let path = Path::new("off-grid.toml");
-    let sc = Scenario::parse(path, "name = \"g\"\nduration_s = 1.0\n[plant]\nphysics_dt_s = 0.001\n[controller]\nperiod_s = 0.0025\n").unwrap();
-    let e = sim::prepare(&sc, path, &Rig::seed(), None).expect_err("2.5 ms is not a whole number of 1 ms steps");
-    assert!(e.contains("off-grid.toml") && e.contains("control period") && e.contains("0.0025") && e.contains("0.001") && e.contains("physics_dt_s"), "{e}");
-    // The latency must be on the grid as well.
-    let sc = Scenario::parse(path, "name = \"g\"\nduration_s = 1.0\n[plant]\nphysics_dt_s = 0.001\n[controller]\nlatency_s = 0.0005\n").unwrap();
-    let e = sim::prepare(&sc, path, &Rig::seed(), None).expect_err("0.5 ms latency on a 1 ms grid");
-    assert!(e.contains("latency") && e.contains("0.0005"), "{e}");
-    // Without an explicit step the grid halves from 1 ms until it fits.
-    let sc = Scenario::parse(path, "name = \"g\"\nduration_s = 1.0\n[controller]\nperiod_s = 0.0025\nlatency_s = 0.0\n").unwrap();
-    let s = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
-    assert_eq!((s.physics_dt_s, s.solver_iterations), (0.0005, 2));
-    // The seed's 0.5 ms latency puts the default scenario on a 0.5 ms grid
-    // with 2 iterations: dt / iterations stays 0.25 ms.
+    let text = |dt: f64, iterations: usize| format!(
+        "name = \"g\"\nduration_s = 3.0\n[initial]\ntheta_rad = 0.1\n[plant]\nactuator = \"ideal-force\"\nfriction = false\nengine = \"analytic\"\n\
+         physics_dt_s = {dt}\nsolver_iterations = {iterations}\n[controller]\nk = [9.58986, 2.10880, -1.0, -1.61837]\nperiod_s = 0.0025\nlatency_s = 0.0013\n[sensors]\nkind = \"ideal\"\n");
+    let run = |dt: f64, it: usize| {
+        let sc = Scenario::parse(path, &text(dt, it)).unwrap();
+        let setup = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
+        assert_eq!(setup.control_period_s, 0.0025);
+        assert_eq!(setup.latency_s, 0.0013);
+        let mut trace = Trace::default();
+        sim::run(&setup, &mut [&mut trace]).unwrap();
+        trace.0
+    };
+    let coarse = run(0.001, 4);
+    let fine = run(0.0001, 1);
+    assert_eq!(coarse.len() * 10, fine.len());
+    let worst = coarse.iter().enumerate().map(|(i, c)| (c.state.theta_rad - fine[i * 10 + 9].state.theta_rad).abs()).fold(0.0, f64::max);
+    assert!(worst < 2e-5, "θ differs by {worst} rad between 1 ms and 0.1 ms physics steps");
+    // And the latency is really there: without it the run differs visibly.
+    println!("coarse vs fine: {worst:.3e} rad");
+    let no_latency = {
+        let sc = Scenario::parse(path, &text(0.001, 4).replace("latency_s = 0.0013", "latency_s = 0.0")).unwrap();
+        let setup = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
+        let mut trace = Trace::default();
+        sim::run(&setup, &mut [&mut trace]).unwrap();
+        trace.0
+    };
+    let shift = coarse.iter().zip(&no_latency).map(|(a, b)| (a.state.theta_rad - b.state.theta_rad).abs()).fold(0.0, f64::max);
+    assert!(shift > 5.0 * worst, "1.3 ms of latency moves θ by {shift} rad, the grid error is {worst}");
+    // The default physics step is the chosen accuracy: 1 ms × 4 iterations.
     let sc = Scenario::parse(Path::new("d.toml"), twin::scenario::DEFAULT_SCENARIO).unwrap();
     let s = sim::prepare(&sc, Path::new("d.toml"), &Rig::seed(), None).unwrap();
     assert_eq!(s.latency_s, 0.0005);
     assert_eq!(s.control_period_s, 0.002);
-    assert_eq!((s.physics_dt_s, s.solver_iterations), (0.0005, 2));
+    assert_eq!((s.physics_dt_s, s.solver_iterations), (0.001, 4));
 }
 
 #[derive(Default)]
