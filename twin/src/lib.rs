@@ -15,3 +15,4 @@ pub mod metrics;
 pub mod output;
 pub mod scenario;
 pub mod sim;
+pub mod validate;

@@ -26,7 +26,7 @@ pub struct LoopSpec {
 }
 
 /// Gain, phase and delay margins at the plant input.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Margins {
     /// The nominal loop is stable.
     pub stable: bool,

@@ -145,19 +145,19 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         (None, "none".to_string())
     } else if let Some(path) = gains_override {
         let g = crate::gains::load(path)?;
-        warnings.extend(crate::gains::mismatch_warning(&g, path, &rig));
+        warnings.extend(crate::gains::mismatch_warning(&g, path, base_rig));
         design_period = g.period_s;
         (Some(g.k), path.display().to_string())
     } else if let Some(k) = scenario.controller.k {
         (Some(k), "inline k".to_string())
     } else if let Some(path) = scenario.gains_path(scenario_path) {
         let g = crate::gains::load(&path)?;
-        warnings.extend(crate::gains::mismatch_warning(&g, &path, &rig));
+        warnings.extend(crate::gains::mismatch_warning(&g, &path, base_rig));
         design_period = g.period_s;
         (Some(g.k), path.display().to_string())
     } else if let Some((path, text)) = &rig.default_gains {
         let g = controllers::design::GainsFile::from_toml_str(text, &path.display().to_string()).map_err(|e| e.to_string())?;
-        warnings.extend(crate::gains::mismatch_warning(&g, path, &rig));
+        warnings.extend(crate::gains::mismatch_warning(&g, path, base_rig));
         design_period = g.period_s;
         (Some(g.k), path.display().to_string())
     } else {
@@ -181,13 +181,15 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         warnings.push(format!("latency {latency_s} s is not shorter than the control period {control_period_s} s: commands queue up"));
     }
 
-    let config = match (&rig.hardware, k) {
+    let config = match (&base_rig.hardware, k) {
         (Some(_), Some(k)) => {
             let est = match scenario.controller.estimator {
                 EstimatorKind::BackwardDifference => EstimatorChoice::BackwardDifference,
                 EstimatorKind::Tracking => EstimatorChoice::TrackingBandwidth { bandwidth_rad_s: TRACKING_BANDWIDTH_RAD_S },
             };
-            let mut c = controller_config(&rig, k, control_period_s, est)?;
+            // The firmware is built from the nominal rig: overrides change the
+            // world the controller meets, never the constants it was flashed with.
+            let mut c = controller_config(base_rig, k, control_period_s, est)?;
             c.gains.x_ref_m = scenario.controller.x_ref_m as f32;
             Some(c)
         }

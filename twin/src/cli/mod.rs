@@ -10,6 +10,7 @@ pub mod lqr_cmd;
 pub mod model_cmd;
 pub mod run_cmd;
 pub mod suite_cmd;
+pub mod validate_cmd;
 
 #[derive(Parser, Debug)]
 #[command(name = "twin", version, about = "Digital twin of a self-balancing cart-pole: model, design, simulate, validate")]
@@ -31,6 +32,9 @@ pub enum Command {
     /// Run every scenario in a folder in parallel: a table, JUnit XML, and a
     /// non-zero exit code if any fails.
     Suite(suite_cmd::SuiteArgs),
+    /// Validate gains before flashing: a Monte Carlo campaign over the rig's
+    /// tolerances, the loop's margins and a verdict (exit 0 safe, 1 not).
+    Validate(validate_cmd::ValidateArgs),
 }
 
 /// Which rig to load: the embedded seed rig unless told otherwise.
@@ -76,5 +80,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, String> {
         Command::Lqr(a) => lqr_cmd::run(&a),
         Command::Run(a) => run_cmd::run(&a),
         Command::Suite(a) => suite_cmd::run(&a),
+        Command::Validate(a) => validate_cmd::run(&a),
     }
 }
