@@ -158,7 +158,7 @@ impl CsvMapping {
         CsvMapping {
             columns,
             duty: None,
-            step_start: StepStart::Motion,
+            step_start: StepStart::FirstSample,
             pulley_radius_m,
             cart_counts_per_rev: cart_cpr,
             pendulum_counts_per_rev: pendulum_cpr,

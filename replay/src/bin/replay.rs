@@ -99,8 +99,9 @@ struct RunArgs {
     /// increases the position column).
     #[arg(long, allow_hyphen_values = true)]
     duty: Option<f64>,
-    /// Where a constant-duty step begins: first-sample, motion (the last
-    /// sample before the position first changes; default) or seconds.
+    /// Where a constant-duty step begins: first-sample (default), motion
+    /// (the last sample before the position first changes) or seconds
+    /// after the first sample.
     #[arg(long)]
     step_start: Option<String>,
     #[arg(long, allow_hyphen_values = true)]

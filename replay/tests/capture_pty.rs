@@ -1,0 +1,123 @@
+//! `replay capture` against a pseudo-terminal pair made in-process
+//! (openpty): the bytes written to the master arrive unchanged in the file,
+//! the file is on disk while the capture still runs (fsync every second),
+//! the live statistics count records and checksum errors, and SIGINT stops
+//! the capture cleanly with exit code 0.
+
+use std::io::Write;
+use std::os::fd::FromRawFd;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use controllers::Mode;
+use controllers::telemetry::{Header, Record, encode_header, encode_record};
+
+fn log_bytes(records: u32) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut buf = [0u8; 300];
+    let h = Header {
+        firmware: "firmware-avr/0.1.0", rig_id: "seed", rig_fingerprint: "4f7db08e4ac81fde",
+        gains_hash: 0x327a_0021, period_us: 2000, latency_us: 1000, baud: 1_000_000, start_mode: Mode::Running, reset_flags: 1,
+    };
+    let n = encode_header(&h, &mut buf).unwrap();
+    out.extend_from_slice(&buf[..n]);
+    for seq in 0..records {
+        let r = Record {
+            seq, t_us: seq * 2000, mode: Mode::Running, cart_counts: 3, pendulum_counts: -1, duty: 5,
+            limit_switch: false, dropped: seq / 100, step_cycles: 2000,
+        };
+        let n = encode_record(&r, &mut buf).unwrap();
+        out.extend_from_slice(&buf[..n]);
+    }
+    // One line with a broken checksum.
+    out.extend_from_slice(b"D,1,2,R,0,0,0,0,0,0*00\n");
+    out
+}
+
+/// (master fd, slave path).
+fn open_pty() -> Option<(std::fs::File, String)> {
+    let mut master: libc::c_int = -1;
+    let mut slave: libc::c_int = -1;
+    // SAFETY: openpty writes two descriptors into the given ints; the name,
+    // termios and winsize pointers may be null.
+    let rc = unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null()) };
+    if rc != 0 {
+        return None;
+    }
+    let mut name = [0 as libc::c_char; 128];
+    // SAFETY: the buffer is 128 bytes and its length is passed.
+    let rc = unsafe { libc::ttyname_r(slave, name.as_mut_ptr(), name.len()) };
+    if rc != 0 {
+        return None;
+    }
+    // SAFETY: ttyname_r wrote a NUL-terminated string into name.
+    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }.to_string_lossy().into_owned();
+    // Keep the slave open in this process too, so the master never sees a
+    // hang-up between the capture's open and close; the raw mode keeps the
+    // line discipline from rewriting the bytes.
+    // SAFETY: slave is a valid descriptor from openpty.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        libc::tcgetattr(slave, &mut t);
+        libc::cfmakeraw(&mut t);
+        libc::tcsetattr(slave, libc::TCSANOW, &t);
+    }
+    // SAFETY: master is a valid descriptor we now own.
+    Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
+}
+
+#[test]
+fn capture_from_a_pty_writes_every_byte_and_stops_on_sigint() {
+    let Some((mut master, slave)) = open_pty() else {
+        eprintln!("SKIPPED capture_from_a_pty: openpty is not available here");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("replay-capture-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("cap.log");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_replay"))
+        .args(["capture", "--port", &slave, "--baud", "1000000", "--out"])
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("replay capture starts");
+    // Let it open the port, then send the log in pieces.
+    std::thread::sleep(Duration::from_millis(500));
+    let bytes = log_bytes(3000);
+    for chunk in bytes.chunks(4096) {
+        master.write_all(chunk).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    master.flush().unwrap();
+    // Crash safety: the file holds everything within ~1 s, while it runs.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        let len = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+        if len == bytes.len() as u64 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "after 5 s the file has {len} of {} bytes", bytes.len());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(child.try_wait().unwrap().is_none(), "the capture must still be running");
+    // SAFETY: the child's pid is valid; SIGINT is what Ctrl-C sends.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "exit {:?}: {stderr}", o.status);
+    assert_eq!(std::fs::read(&out).unwrap(), bytes, "the file holds the bytes unchanged");
+    assert!(stderr.contains("3000 records"), "{stderr}");
+    assert!(stderr.contains("checksum errors 1"), "{stderr}");
+    assert!(stderr.contains("firmware dropped counter 29"), "{stderr}");
+    assert!(stderr.contains("stopped by signal"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn capture_from_a_missing_port_is_bad_input() {
+    let o = Command::new(env!("CARGO_BIN_EXE_replay"))
+        .args(["capture", "--port", "/dev/does-not-exist", "--out", "/tmp/never-written.log", "--duration", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+}
