@@ -1,9 +1,9 @@
 //! The one call per control period that the firmware's main loop and the
 //! twin both make: counts and the switch in, a signed duty out.
 
-use crate::actuator::{clamp_duty, force_to_duty};
-use crate::config::ControllerConfig;
-use crate::estimator::{StateEstimate, VelocityEstimator};
+use crate::actuator::{clamp_duty, force_to_duty_scaled};
+use crate::config::{ControllerConfig, DerivedConstants};
+use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
 use crate::lqr::lqr_force_n;
 use crate::supervisor::{Command, Event, Mode, Supervisor};
 
@@ -39,9 +39,14 @@ pub struct StepOutput {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Controller {
     config: ControllerConfig,
+    /// `config.derived()`, computed once here: no step divides by a constant.
+    derived: DerivedConstants,
     supervisor: Supervisor,
     theta_estimator: VelocityEstimator,
     x_estimator: VelocityEstimator,
+    /// 1/span (and the tracking filter's 1/dt) shared by both estimators,
+    /// which sample at the same instants.
+    timing: SharedTiming,
     /// False until the first step has filled the estimators.
     primed: bool,
 }
@@ -62,15 +67,22 @@ impl Controller {
     const fn with_supervisor(config: ControllerConfig, supervisor: Supervisor) -> Self {
         Self {
             config,
+            derived: DerivedConstants::new(&config),
             supervisor,
             theta_estimator: VelocityEstimator::new(config.velocity_estimator),
             x_estimator: VelocityEstimator::new(config.velocity_estimator),
+            timing: SharedTiming::new(),
             primed: false,
         }
     }
 
     pub fn config(&self) -> &ControllerConfig {
         &self.config
+    }
+
+    /// The constants derived from the configuration at construction.
+    pub fn derived(&self) -> &DerivedConstants {
+        &self.derived
     }
 
     pub fn mode(&self) -> Mode {
@@ -84,12 +96,20 @@ impl Controller {
     /// One control period. `now_us` is the caller's micros() (it may wrap).
     pub fn step(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
         let config = &self.config;
-        let supervised = self.supervisor.step(&inputs, now_us, config);
+        let derived = &self.derived;
+        // Positions once, with the zeros before the step: the supervisor's
+        // kill rules and transitions judge exactly these.
+        let measured = self.supervisor.zeros().positions(&inputs, config, derived);
+        let supervised = self.supervisor.step_measured(&inputs, measured, now_us, config, derived);
 
-        // Positions with the zeros as they are after this step's transition.
-        let zeros = self.supervisor.zeros();
-        let theta_rad = zeros.theta_rad(inputs.pendulum_counts, config);
-        let x_m = zeros.x_m(inputs.cart_counts, config);
+        // Positions with the zeros as they are after this step's transition
+        // (the same unless the transition moved a zero).
+        let positions = if supervised.zeros_changed {
+            self.supervisor.zeros().positions(&inputs, config, derived)
+        } else {
+            measured
+        };
+        let (theta_rad, x_m) = (positions.theta_rad, positions.x_m);
 
         // A zero shift is a jump in the measured position, not motion: start
         // the estimators again there (the seed refills its buffers).
@@ -100,8 +120,8 @@ impl Controller {
             (self.theta_estimator.velocity(), self.x_estimator.velocity())
         } else {
             (
-                self.theta_estimator.update(theta_rad, now_us),
-                self.x_estimator.update(x_m, now_us),
+                self.theta_estimator.update_shared(theta_rad, now_us, &mut self.timing),
+                self.x_estimator.update_shared(x_m, now_us, &mut self.timing),
             )
         };
         let estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
@@ -109,7 +129,7 @@ impl Controller {
         let (duty, force_n) = match supervised.command {
             Command::Balance => {
                 let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
-                (force_to_duty(force_n, x_dot_m_s, config), force_n)
+                (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
             }
             Command::Duty(duty) => (clamp_duty(duty, config), 0.0),
         };

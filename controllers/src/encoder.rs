@@ -51,13 +51,21 @@ pub fn signed_counts(counts: i32, zero_counts: i32, encoder: &EncoderConfig) -> 
 }
 
 /// Radians per count (2π / counts_per_rev); 0 for a nonsensical count.
+/// A `const fn`: the controller evaluates it once, in its constructor.
 #[inline]
-pub fn rad_per_count(encoder: &EncoderConfig) -> f32 {
+pub const fn rad_per_count(encoder: &EncoderConfig) -> f32 {
     if encoder.counts_per_rev > 0 {
         core::f32::consts::TAU / encoder.counts_per_rev as f32
     } else {
         0.0
     }
+}
+
+/// Metres of cart travel per count: (2π / counts_per_rev) · pulley radius,
+/// the product rounded once (the constant the controller precomputes).
+#[inline]
+pub const fn m_per_count(encoder: &EncoderConfig, pulley_radius_m: f32) -> f32 {
+    rad_per_count(encoder) * pulley_radius_m
 }
 
 /// Angle in radians of `counts` relative to `zero_counts`.
@@ -66,7 +74,14 @@ pub fn rad_per_count(encoder: &EncoderConfig) -> f32 {
 /// result is an exact multiple of the count size on every target.
 #[inline]
 pub fn counts_to_rad(counts: i32, zero_counts: i32, encoder: &EncoderConfig) -> f32 {
-    signed_counts(counts, zero_counts, encoder) as f32 * rad_per_count(encoder)
+    counts_to_rad_scaled(counts, zero_counts, encoder, rad_per_count(encoder))
+}
+
+/// [`counts_to_rad`] with the precomputed [`rad_per_count`]: the same bits,
+/// without the division.
+#[inline]
+pub fn counts_to_rad_scaled(counts: i32, zero_counts: i32, encoder: &EncoderConfig, rad_per_count: f32) -> f32 {
+    signed_counts(counts, zero_counts, encoder) as f32 * rad_per_count
 }
 
 /// Cart position in metres: pulley angle × pulley radius, plus `offset_m` (the
@@ -79,7 +94,13 @@ pub fn counts_to_m(
     encoder: &EncoderConfig,
     pulley_radius_m: f32,
 ) -> f32 {
-    let m_per_count = rad_per_count(encoder) * pulley_radius_m;
+    counts_to_m_scaled(counts, zero_counts, offset_m, encoder, m_per_count(encoder, pulley_radius_m))
+}
+
+/// [`counts_to_m`] with the precomputed [`m_per_count`]: the same bits,
+/// without the division.
+#[inline]
+pub fn counts_to_m_scaled(counts: i32, zero_counts: i32, offset_m: f32, encoder: &EncoderConfig, m_per_count: f32) -> f32 {
     offset_m + signed_counts(counts, zero_counts, encoder) as f32 * m_per_count
 }
 

@@ -32,6 +32,98 @@ fn us_to_s(dt_us: u32) -> f32 {
     dt_us as f32 / 1_000_000.0
 }
 
+/// 1/span in 1/s for a span in µs: 1e6 / span, one IEEE rounding.
+#[inline]
+fn per_s(span_us: u32) -> f32 {
+    1_000_000.0 / span_us as f32
+}
+
+/// The reciprocal of the backward difference's span, remembered for the
+/// last span it was asked for.
+///
+/// Both of the controller's estimators sample at the same instants, so they
+/// span the same interval: one of these, shared, gives both their 1/span for
+/// one division per step — and for none while the span repeats (it does to
+/// the microsecond on the firmware's timer-driven loop). The value is a pure
+/// function of the span, so remembering it changes no result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpanReciprocal {
+    span_us: u32,
+    per_s: f32,
+}
+
+impl SpanReciprocal {
+    /// Nothing computed yet (the entry for span 0 is 1e6/0 = +∞, exact).
+    pub const fn new() -> Self {
+        Self { span_us: 0, per_s: f32::INFINITY }
+    }
+
+    /// 1e6 / `span_us`, in 1/s.
+    #[inline]
+    pub fn per_s(&mut self, span_us: u32) -> f32 {
+        if span_us != self.span_us {
+            self.span_us = span_us;
+            self.per_s = per_s(span_us);
+        }
+        self.per_s
+    }
+}
+
+impl Default for SpanReciprocal {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The tracking filter's interval in seconds, its reciprocal and the
+/// reciprocal's square, remembered for the last interval (shared by both
+/// estimators like [`SpanReciprocal`]; a pure function of the interval).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntervalScales {
+    dt_us: u32,
+    dt_s: f32,
+    per_s: f32,
+    per_s2: f32,
+}
+
+impl IntervalScales {
+    pub const fn new() -> Self {
+        Self { dt_us: 0, dt_s: 0.0, per_s: f32::INFINITY, per_s2: f32::INFINITY }
+    }
+
+    /// (dt in s, 1/dt in 1/s, 1/dt² in 1/s²) for `dt_us`.
+    #[inline]
+    pub fn get(&mut self, dt_us: u32) -> (f32, f32, f32) {
+        if dt_us != self.dt_us {
+            self.dt_us = dt_us;
+            self.dt_s = us_to_s(dt_us);
+            self.per_s = per_s(dt_us);
+            self.per_s2 = self.per_s * self.per_s;
+        }
+        (self.dt_s, self.per_s, self.per_s2)
+    }
+}
+
+impl Default for IntervalScales {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The time scales the estimators of one controller share (see
+/// [`SpanReciprocal`] and [`IntervalScales`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SharedTiming {
+    pub span: SpanReciprocal,
+    pub interval: IntervalScales,
+}
+
+impl SharedTiming {
+    pub const fn new() -> Self {
+        Self { span: SpanReciprocal::new(), interval: IntervalScales::new() }
+    }
+}
+
 /// The seed firmware's estimator: (newest − oldest) / (t_newest − t_oldest)
 /// over the last 10 samples.
 ///
@@ -69,17 +161,26 @@ impl BackwardDifference {
 
     /// Adds a sample (overwriting the oldest) and returns the new estimate.
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
-        // `% N` keeps every index in bounds, so no panic path is generated.
-        let slot = (self.newest + 1) % BACKWARD_DIFFERENCE_SAMPLES;
+        self.update_shared(position, now_us, &mut SpanReciprocal::new())
+    }
+
+    /// [`BackwardDifference::update`] taking 1/span from `span`, which the
+    /// caller shares between estimators sampled at the same instants. The
+    /// estimate is (newest − oldest) · (1e6 / span_µs).
+    pub fn update_shared(&mut self, position: f32, now_us: u32, span: &mut SpanReciprocal) -> f32 {
+        // A conditional wrap instead of `% N` (a 16-bit division on AVR);
+        // both branches give an index the compiler sees is < N, so there is
+        // no panic path.
+        let slot = next_slot(self.newest);
         self.positions[slot] = position;
         self.times_us[slot] = now_us;
         self.newest = slot;
-        let oldest = (slot + 1) % BACKWARD_DIFFERENCE_SAMPLES;
+        let oldest = next_slot(slot);
         let dt_us = now_us.wrapping_sub(self.times_us[oldest]);
         // Right after a refill the span can be 0: keep the last estimate
         // rather than divide by zero.
         if dt_us != 0 {
-            let v = (position - self.positions[oldest]) / us_to_s(dt_us);
+            let v = (position - self.positions[oldest]) * span.per_s(dt_us);
             if v.is_finite() {
                 self.velocity = v;
             }
@@ -90,6 +191,12 @@ impl BackwardDifference {
     pub fn velocity(&self) -> f32 {
         self.velocity
     }
+}
+
+/// The ring index after `slot`, wrapping at [`BACKWARD_DIFFERENCE_SAMPLES`].
+#[inline]
+fn next_slot(slot: usize) -> usize {
+    if slot + 1 < BACKWARD_DIFFERENCE_SAMPLES { slot + 1 } else { 0 }
 }
 
 impl Default for BackwardDifference {
@@ -151,6 +258,8 @@ impl TrackingGains {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackingFilter {
     gains: TrackingGains,
+    /// 2γ, the acceleration gain's numerator (doubling is exact).
+    two_gamma: f32,
     position: f32,
     velocity: f32,
     acceleration: f32,
@@ -159,7 +268,7 @@ pub struct TrackingFilter {
 
 impl TrackingFilter {
     pub const fn new(gains: TrackingGains) -> Self {
-        Self { gains, position: 0.0, velocity: 0.0, acceleration: 0.0, last_us: 0 }
+        Self { gains, two_gamma: 2.0 * gains.gamma, position: 0.0, velocity: 0.0, acceleration: 0.0, last_us: 0 }
     }
 
     /// Restarts at rest at `position`.
@@ -173,19 +282,25 @@ impl TrackingFilter {
     /// Predicts to `now_us`, corrects with the measured `position` and returns
     /// the velocity estimate.
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
+        self.update_shared(position, now_us, &mut IntervalScales::new())
+    }
+
+    /// [`TrackingFilter::update`] taking dt, 1/dt and 1/dt² from `interval`,
+    /// which the caller shares between filters sampled at the same instants:
+    /// the corrections are β·r·(1/dt) and 2γ·r·(1/dt²).
+    pub fn update_shared(&mut self, position: f32, now_us: u32, interval: &mut IntervalScales) -> f32 {
         let dt_us = now_us.wrapping_sub(self.last_us);
         if dt_us == 0 {
             return self.velocity;
         }
-        let dt_s = us_to_s(dt_us);
+        let (dt_s, per_s, per_s2) = interval.get(dt_us);
         let predicted_position =
             self.position + self.velocity * dt_s + 0.5 * self.acceleration * dt_s * dt_s;
         let predicted_velocity = self.velocity + self.acceleration * dt_s;
         let innovation = position - predicted_position;
         let new_position = predicted_position + self.gains.alpha * innovation;
-        let new_velocity = predicted_velocity + self.gains.beta * innovation / dt_s;
-        let new_acceleration =
-            self.acceleration + 2.0 * self.gains.gamma * innovation / (dt_s * dt_s);
+        let new_velocity = predicted_velocity + self.gains.beta * innovation * per_s;
+        let new_acceleration = self.acceleration + self.two_gamma * innovation * per_s2;
         if new_position.is_finite() && new_velocity.is_finite() && new_acceleration.is_finite() {
             self.position = new_position;
             self.velocity = new_velocity;
@@ -235,9 +350,16 @@ impl VelocityEstimator {
     }
 
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
+        self.update_shared(position, now_us, &mut SharedTiming::new())
+    }
+
+    /// [`VelocityEstimator::update`] with time scales shared between the
+    /// estimators of one controller (both sample at the same instants).
+    #[inline]
+    pub fn update_shared(&mut self, position: f32, now_us: u32, timing: &mut SharedTiming) -> f32 {
         match self {
-            Self::BackwardDifference(e) => e.update(position, now_us),
-            Self::Tracking(e) => e.update(position, now_us),
+            Self::BackwardDifference(e) => e.update_shared(position, now_us, &mut timing.span),
+            Self::Tracking(e) => e.update_shared(position, now_us, &mut timing.interval),
         }
     }
 

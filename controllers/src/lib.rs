@@ -13,11 +13,12 @@ pub mod config;
 pub mod controller;
 pub mod encoder;
 pub mod estimator;
+pub mod fbits;
 pub mod lqr;
 pub mod supervisor;
 pub mod telemetry;
 
-pub use config::{ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use config::{ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
 pub use controller::{BoardInputs, Controller, StepOutput};
 pub use estimator::StateEstimate;
 pub use supervisor::{Event, KillReason, Mode};

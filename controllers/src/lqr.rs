@@ -2,18 +2,23 @@
 
 use crate::config::Gains;
 use crate::estimator::StateEstimate;
+use crate::fbits;
 
 /// Clamps a force to ±`limit_n`; NaN (and a NaN or negative limit) gives 0 so
 /// a bad estimate can never become a full-scale command.
+///
+/// Decided on the bit patterns ([`crate::fbits`]): the same results as the
+/// float comparisons `force_n > limit_n`, `force_n < −limit_n`, without the
+/// AVR's comparison calls.
 #[inline]
 pub fn saturate_force_n(force_n: f32, limit_n: f32) -> f32 {
-    if force_n.is_nan() || limit_n.is_nan() || limit_n < 0.0 {
+    if fbits::is_nan(force_n) || fbits::is_nan(limit_n) || fbits::is_negative(limit_n) {
         return 0.0;
     }
-    if force_n > limit_n {
-        limit_n
-    } else if force_n < -limit_n {
-        -limit_n
+    // Here limit_n is +0.0 … +∞ or −0.0, and |force_n| > |limit_n| is
+    // exactly "force_n > limit_n or force_n < −limit_n".
+    if fbits::abs_bits(force_n) > fbits::abs_bits(limit_n) {
+        if force_n.is_sign_negative() { -limit_n } else { limit_n }
     } else {
         force_n
     }

@@ -6,9 +6,10 @@
 //! `wrapping_sub`; nothing here blocks.
 
 use crate::actuator::clamp_duty;
-use crate::config::ControllerConfig;
+use crate::config::{ControllerConfig, DerivedConstants};
 use crate::controller::BoardInputs;
-use crate::encoder::{counts_to_m, counts_to_rad, shift_zero_half_turn, zero_here};
+use crate::fbits;
+use crate::encoder::{counts_to_m, counts_to_m_scaled, counts_to_rad, counts_to_rad_scaled, shift_zero_half_turn, zero_here};
 
 /// Why the motor was switched off for good.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -114,6 +115,35 @@ impl Zeros {
     pub fn theta_rad(&self, pendulum_counts: i32, config: &ControllerConfig) -> f32 {
         counts_to_rad(pendulum_counts, self.pendulum_zero_counts, &config.pendulum_encoder)
     }
+
+    /// θ and x of `inputs` with the precomputed per-count scales: the same
+    /// bits as [`Zeros::theta_rad`] and [`Zeros::x_m`], without a division.
+    #[inline]
+    pub fn positions(&self, inputs: &BoardInputs, config: &ControllerConfig, derived: &DerivedConstants) -> Positions {
+        Positions {
+            theta_rad: counts_to_rad_scaled(
+                inputs.pendulum_counts,
+                self.pendulum_zero_counts,
+                &config.pendulum_encoder,
+                derived.theta_rad_per_count,
+            ),
+            x_m: counts_to_m_scaled(
+                inputs.cart_counts,
+                self.cart_zero_counts,
+                self.cart_offset_m,
+                &config.cart_encoder,
+                derived.x_m_per_count,
+            ),
+        }
+    }
+}
+
+/// θ and x of one sample, computed with the zeros as they were before the
+/// supervisor's step (the values its kill rules and transitions judge).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Positions {
+    pub theta_rad: f32,
+    pub x_m: f32,
 }
 
 /// Result of one supervisor step.
@@ -140,9 +170,18 @@ enum StillPhase {
 /// the state is inside the limits. Thresholds are strict: exactly at the
 /// limit is still allowed. The track end is checked before the angle.
 pub fn running_kill_check(x_m: f32, theta_rad: f32, config: &ControllerConfig) -> Option<KillReason> {
+    running_kill_check_limits(x_m, theta_rad, config.track_kill_m(), config.kill_angle_rad)
+}
+
+/// [`running_kill_check`] with the track limit precomputed
+/// ([`DerivedConstants::track_kill_m`]).
+#[inline]
+pub fn running_kill_check_limits(x_m: f32, theta_rad: f32, track_kill_m: f32, kill_angle_rad: f32) -> Option<KillReason> {
     // NaN compares false: treat it as out of limits so it cannot slip through.
-    let x_ok = libm::fabsf(x_m) <= config.track_kill_m();
-    let theta_ok = libm::fabsf(theta_rad) <= config.kill_angle_rad;
+    // `abs_le` is `fabsf(v) <= limit` decided on the bits (no float compare
+    // call on the AVR), NaN included.
+    let x_ok = fbits::abs_le(x_m, track_kill_m);
+    let theta_ok = fbits::abs_le(theta_rad, kill_angle_rad);
     if !x_ok {
         Some(KillReason::TrackEnd)
     } else if !theta_ok {
@@ -203,16 +242,33 @@ impl Supervisor {
 
     /// One supervisor step: kill rules, at most one transition, the command.
     pub fn step(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig) -> SupervisorOutput {
+        let derived = config.derived();
+        let positions = self.zeros.positions(inputs, config, &derived);
+        self.step_measured(inputs, positions, now_us, config, &derived)
+    }
+
+    /// [`Supervisor::step`] for a caller that has already computed this
+    /// sample's `positions` with the current zeros (`self.zeros()`, before
+    /// the step) and holds `config.derived()`: the controller, which needs
+    /// the positions anyway, so the kill check does not recompute them.
+    pub fn step_measured(
+        &mut self,
+        inputs: &BoardInputs,
+        positions: Positions,
+        now_us: u32,
+        config: &ControllerConfig,
+        derived: &DerivedConstants,
+    ) -> SupervisorOutput {
         let from = self.mode;
         let mut zeros_changed = false;
         let mut event = None;
 
         if !from.is_killed() {
-            if let Some(reason) = self.kill_reason(inputs, config) {
+            if let Some(reason) = self.kill_reason(inputs, positions, config, derived) {
                 self.mode = Mode::Killed(reason);
                 event = Some(Event::Killed { from, reason });
             } else {
-                zeros_changed = self.advance(inputs, now_us, config);
+                zeros_changed = self.advance(inputs, positions, now_us, config);
                 if self.mode != from {
                     event = Some(Event::Transition { from, to: self.mode });
                 }
@@ -222,21 +278,27 @@ impl Supervisor {
         SupervisorOutput { mode: self.mode, command: self.command(config), event, zeros_changed }
     }
 
-    fn kill_reason(&self, inputs: &BoardInputs, config: &ControllerConfig) -> Option<KillReason> {
+    fn kill_reason(
+        &self,
+        inputs: &BoardInputs,
+        positions: Positions,
+        config: &ControllerConfig,
+        derived: &DerivedConstants,
+    ) -> Option<KillReason> {
         let switch_allowed = matches!(self.mode, Mode::Homing | Mode::BackingOff);
         if inputs.limit_switch_pressed && !switch_allowed {
             return Some(KillReason::LimitSwitch);
         }
         if self.mode == Mode::Running {
-            let x_m = self.zeros.x_m(inputs.cart_counts, config);
-            let theta_rad = self.zeros.theta_rad(inputs.pendulum_counts, config);
-            return running_kill_check(x_m, theta_rad, config);
+            return running_kill_check_limits(positions.x_m, positions.theta_rad, derived.track_kill_m, config.kill_angle_rad);
         }
         None
     }
 
-    /// The start-up transitions; returns whether the zeros moved.
-    fn advance(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig) -> bool {
+    /// The start-up transitions; returns whether the zeros moved. Every
+    /// position it judges is taken with the zeros as they were on entry,
+    /// i.e. `positions`.
+    fn advance(&mut self, inputs: &BoardInputs, positions: Positions, now_us: u32, config: &ControllerConfig) -> bool {
         match self.mode {
             Mode::Homing => {
                 if inputs.limit_switch_pressed {
@@ -256,15 +318,15 @@ impl Supervisor {
                 true
             }
             Mode::Centring => {
-                if self.zeros.x_m(inputs.cart_counts, config) <= 0.0 {
+                if positions.x_m <= 0.0 {
                     self.mode = Mode::WaitingStill;
-                    self.start_still_sampling(inputs, now_us, config);
+                    self.start_still_sampling(positions.theta_rad, now_us);
                 }
                 false
             }
-            Mode::WaitingStill => self.advance_still(inputs, now_us, config),
+            Mode::WaitingStill => self.advance_still(inputs, positions.theta_rad, now_us, config),
             Mode::WaitingLift => {
-                let theta_from_hanging = self.zeros.theta_rad(inputs.pendulum_counts, config);
+                let theta_from_hanging = positions.theta_rad;
                 let lift_rad = core::f32::consts::PI - config.lift_window_rad;
                 if libm::fabsf(theta_from_hanging) > lift_rad {
                     self.zeros.pendulum_zero_counts = shift_zero_half_turn(
@@ -282,11 +344,11 @@ impl Supervisor {
         }
     }
 
-    fn start_still_sampling(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig) {
+    fn start_still_sampling(&mut self, theta_rad: f32, now_us: u32) {
         self.still_phase = StillPhase::Sampling;
         self.still_next = 0;
         self.still_count = 0;
-        self.push_still_sample(self.zeros.theta_rad(inputs.pendulum_counts, config));
+        self.push_still_sample(theta_rad);
         self.phase_time_us = now_us;
     }
 
@@ -328,14 +390,14 @@ impl Supervisor {
         highest - lowest <= config.still_band_rad
     }
 
-    fn advance_still(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig) -> bool {
+    fn advance_still(&mut self, inputs: &BoardInputs, theta_rad: f32, now_us: u32, config: &ControllerConfig) -> bool {
         let elapsed_us = now_us.wrapping_sub(self.phase_time_us);
         match self.still_phase {
             StillPhase::Sampling => {
                 if elapsed_us < config.still_sample_period_us {
                     return false;
                 }
-                self.push_still_sample(self.zeros.theta_rad(inputs.pendulum_counts, config));
+                self.push_still_sample(theta_rad);
                 self.phase_time_us = now_us;
                 if self.is_still(config) {
                     // Hanging still: this is θ = 0 (hanging) until the lift.
