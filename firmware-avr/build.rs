@@ -13,7 +13,7 @@
 //! - `FIRMWARE_ALLOW_GAINS_MISMATCH=1`: accept gains whose rig stamp differs
 //!   from the rig (a warning instead of an error);
 //! - `FIRMWARE_LATENCY_US`: the sample-to-PWM latency in whole µs instead of
-//!   max(rig.toml's control.latency_s, 1000 µs);
+//!   max(rig.toml's control.latency_s, 400 µs);
 //! - `FIRMWARE_SIM_CYCLES`: control cycles before a `sim` build halts
 //!   (default 1500 = 3 s at 2 ms).
 
@@ -27,8 +27,11 @@ use model::Rig;
 /// The Uno's crystal.
 const F_CPU_HZ: f64 = 16_000_000.0;
 /// Least time from the input sample to the period boundary: the control step
-/// must finish inside it (Running: ≈13 500 cycles measured in simavr).
-const STEP_ROOM_US: f64 = 1000.0;
+/// must finish inside it. Measured in simavr (docs/firmware.md), the step
+/// in Running takes at most ≈4 800 cycles = 0.30 ms; 400 µs = 6 400 cycles
+/// leaves room for encoder interrupts. The seed rig's 500 µs is above it, so
+/// its latency is used as it is.
+const STEP_ROOM_US: f64 = 400.0;
 
 fn fail(message: String) -> ! {
     // A build script's panic prints the message with the build output.
@@ -101,9 +104,10 @@ fn main() {
     // The inputs are sampled `lead` before the period boundary at which the
     // hardware loads the new duty, so the sample-to-motor latency is fixed.
     // It is the rig's control.latency_s, unless the control step needs more
-    // room than that: the measured Running step (docs/firmware.md) is ≈13 500
-    // cycles ≈ 0.85 ms, so the lead is at least STEP_ROOM_US. A step that
-    // overran the lead would apply its duty one period late.
+    // room than that: the measured Running step (docs/firmware.md) is at most
+    // ≈4 800 cycles ≈ 0.30 ms, so the lead is at least STEP_ROOM_US. The
+    // telemetry encoding runs after the duty is written and does not count.
+    // A step that overran the lead would apply its duty one period late.
     let rig_latency_us = (hardware.control.latency_s.value * 1e6).round();
     let lead_us = match std::env::var("FIRMWARE_LATENCY_US") {
         Ok(v) => v.parse::<f64>().ok().filter(|x| x.fract() == 0.0)
