@@ -39,8 +39,8 @@ build homing sim
 build running sim,bench-running
 
 # The host parser, built once.
-(cd "$root" && "$cargo_host" build -q -p replay --bin replay-check)
-check="$root/target/debug/replay-check"
+(cd "$root" && "$cargo_host" build -q --release -p replay --bin replay-check)
+check="$root/target/release/replay-check"
 
 status=0
 for name in homing running; do
