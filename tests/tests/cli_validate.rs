@@ -63,18 +63,16 @@ fn shards_merge_into_the_single_machine_report() {
 #[test]
 fn a_failure_is_written_as_a_scenario_that_twin_run_reproduces() {
     let dir = scratch("cli_validate_failure");
-    // A tight pass rule so some run fails: the cart wanders ~0.15-0.3 m with the seed gains.
+    // A tight pass rule so runs fail: with the seed gains the cart wanders
+    // 0.10-0.28 m from the centre (the median near 0.18 m).
     let json = dir.join("v.json");
     let out_dir = dir.join("out");
-    let out = twin(&["validate", "--runs", "24", "--seed", "3", "--json", json.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    let out = twin(&["validate", "--runs", "12", "--seed", "3", "--max-abs-x", "0.15", "--json", json.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
     assert!(out.status.code().is_some());
     let v = report(&json);
     let failed: Vec<&Value> = v["records"].as_array().unwrap().iter().filter(|r| r["pass"] == Value::Bool(false)).collect();
-    if failed.is_empty() {
-        // With these gains on this rig some of 24 runs end beyond 0.30 m; if
-        // none did, the campaign's assumptions changed: say so loudly.
-        panic!("expected failures from the seed gains (the cart wanders); the report: {v}");
-    }
+    assert!(!failed.is_empty(), "expected runs beyond 0.15 m with the seed gains; the report: {v}");
+    assert_eq!(v["limits"]["max_abs_x_m"].as_f64(), Some(0.15));
     let f = failed[0];
     let idx = f["index"].as_u64().unwrap();
     let file = out_dir.join(format!("failure-{idx:06}.toml"));

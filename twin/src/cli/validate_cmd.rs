@@ -77,6 +77,12 @@ pub struct CampaignArgs {
     /// Minimum pass rate for "safe to flash".
     #[arg(long, default_value_t = 0.99)]
     pub min_pass_rate: f64,
+    /// A run fails when |x| exceeds this, m (default 0.30: short of the 0.3625 m kill margin).
+    #[arg(long, value_name = "M")]
+    pub max_abs_x: Option<f64>,
+    /// A run fails when |θ| exceeds this, rad (default 0.25).
+    #[arg(long, value_name = "RAD")]
+    pub max_abs_theta: Option<f64>,
 }
 
 fn parse_shard(s: &str) -> Result<(u64, u64), String> {
@@ -328,7 +334,15 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, String> {
     if rig.hardware.is_none() {
         return Err(format!("rig '{}' has no hardware profile: a campaign samples within rig.toml's tolerances; use --rig DIR", rig.id));
     }
-    let limits = CampaignLimits::default();
+    let mut limits = CampaignLimits::default();
+    for (flag, v, slot) in [("--max-abs-x", a.max_abs_x, &mut limits.max_abs_x_m), ("--max-abs-theta", a.max_abs_theta, &mut limits.max_abs_theta_rad)] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{flag} {v}: expected a positive limit"));
+            }
+            *slot = v;
+        }
+    }
     let rules = VerdictRules { min_pass_rate: a.min_pass_rate, ..VerdictRules::default() };
     if a.sweep_q {
         return sweep(a, &rig, &limits, rules);
