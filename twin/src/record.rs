@@ -122,19 +122,7 @@ impl Recorder {
             .recording_name(title)
             .save(path)
             .map_err(|e| format!("{}: cannot write the recording: {e}", path.display()))?;
-        blueprint().send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
-        let mut r = Recorder {
-            rec,
-            every: every.max(1),
-            counter: 0,
-            cols: Columns::default(),
-            pivot: rig.mechanics.pivot_in_cart_m,
-            switch_pressed: None,
-            switch_box: None,
-            error: None,
-        };
-        r.log_rig(rig)?;
-        Ok(r)
+        Recorder::on_stream(rec, rig, every)
     }
 
     /// Spawn a viewer (`rerun` on PATH) and stream the run to it live.
@@ -143,6 +131,11 @@ impl Recorder {
             .recording_name(title)
             .spawn()
             .map_err(|e| format!("cannot spawn the Rerun viewer (is `rerun` 0.36 on PATH?): {e}"))?;
+        Recorder::on_stream(rec, rig, every)
+    }
+
+    /// The layout and the static rig first, then the run as it comes.
+    fn on_stream(rec: RecordingStream, rig: &Rig, every: u64) -> Result<Recorder, String> {
         blueprint().send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
         let mut r = Recorder {
             rec,
