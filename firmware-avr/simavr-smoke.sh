@@ -39,7 +39,7 @@ build homing sim
 build running sim,bench-running
 
 # The host parser, built once.
-(cd "$root" && "$cargo_host" build -q --release -p replay --bin replay-check)
+(cd "$root" && "$cargo_host" build -q --release --workspace --bins)
 check="$root/target/release/replay-check"
 
 status=0

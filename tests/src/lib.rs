@@ -12,6 +12,9 @@ pub fn repo_root() -> PathBuf {
 
 /// Path to a workspace binary, built once per test process with the same
 /// cargo that runs the tests (so `cargo test --workspace` needs nothing else).
+/// All binaries are built in one invocation over the whole workspace: cargo
+/// unifies features per invocation, and building one package alone would
+/// rebuild the heavy dependencies with another feature set.
 pub fn bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     let dir = BUILT
@@ -19,7 +22,7 @@ pub fn bin(name: &str) -> PathBuf {
             let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
             let status = Command::new(cargo)
                 .current_dir(repo_root())
-                .args(["build", "--quiet", "--release", "-p", "twin", "--bins"])
+                .args(["build", "--quiet", "--release", "--workspace", "--bins"])
                 .status()
                 .map_err(|e| format!("cannot run cargo: {e}"))?;
             if !status.success() {

@@ -16,31 +16,14 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 
 use workspace_tests::{repo_root, scratch, shared_or_skip};
 
 const FILES: [(&str, i32); 6] = [("l20", 20), ("l40", 40), ("l60", 60), ("r20", -20), ("r40", -40), ("r60", -60)];
 
-/// The replay binary, built once per test process.
+/// The replay binary (built with the workspace's other binaries, once).
 fn replay_bin() -> PathBuf {
-    static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    BUILT
-        .get_or_init(|| {
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let status = Command::new(cargo)
-                .current_dir(repo_root())
-                .args(["build", "--quiet", "--release", "-p", "replay", "--bin", "replay"])
-                .status()
-                .map_err(|e| format!("cannot run cargo: {e}"))?;
-            if !status.success() {
-                return Err(format!("building replay failed: {status}"));
-            }
-            let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| repo_root().join("target"));
-            Ok(target.join("release").join("replay"))
-        })
-        .clone()
-        .unwrap_or_else(|e| panic!("{e}"))
+    workspace_tests::bin("replay")
 }
 
 struct Row {
