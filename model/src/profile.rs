@@ -290,6 +290,27 @@ pub struct HardwareProfile {
     pub track: Track,
     pub control: Control,
     pub safety: Safety,
+    /// What the real plant was measured to be, where that differs from the
+    /// values above (which stay what the controller is designed and built
+    /// from). `None`: the plant is the profile as written.
+    #[serde(default)]
+    pub measured: Option<Measured>,
+}
+
+/// `[measured]`: parameter values identified on the real rig (for the seed,
+/// by replaying its step tests), applied to the simulated plant only.
+///
+/// Why a separate table and not new values in place: the builder's firmware
+/// and published gains were computed from the builder's own identified model;
+/// a twin that checks that firmware must run it with those constants while
+/// its world behaves like the rig actually measured.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Measured {
+    /// Where the values come from (data, method, document).
+    pub source: String,
+    /// Parameter key (as in a scenario's `[overrides]`) → measured value.
+    pub values: std::collections::BTreeMap<String, Spanned<f64>>,
 }
 
 /// A TOML or serde error: its place, the dotted path of the table or key it

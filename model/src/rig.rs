@@ -63,7 +63,7 @@ impl Rig {
             }
             None => None,
         };
-        let mut rig = Rig::assemble(RigOrigin::Directory(dir.to_path_buf()), &profile_path, profile, &urdf_path, &urdf_text)?;
+        let mut rig = Rig::assemble(RigOrigin::Directory(dir.to_path_buf()), &profile_path, &profile_text, profile, &urdf_path, &urdf_text)?;
         rig.default_gains = gains;
         Ok(rig)
     }
@@ -77,10 +77,10 @@ impl Rig {
     /// Build from in-memory texts (the embedded rig, tests).
     pub fn from_texts(origin: RigOrigin, profile_path: &Path, profile_text: &str, urdf_path: &Path, urdf_text: &str) -> Result<Rig, ModelError> {
         let profile = HardwareProfile::parse(profile_path, profile_text)?;
-        Rig::assemble(origin, profile_path, profile, urdf_path, urdf_text)
+        Rig::assemble(origin, profile_path, profile_text, profile, urdf_path, urdf_text)
     }
 
-    fn assemble(origin: RigOrigin, profile_path: &Path, profile: HardwareProfile, urdf_path: &Path, urdf_text: &str) -> Result<Rig, ModelError> {
+    fn assemble(origin: RigOrigin, profile_path: &Path, profile_text: &str, profile: HardwareProfile, urdf_path: &Path, urdf_text: &str) -> Result<Rig, ModelError> {
         let mechanics = parse_urdf(urdf_path, urdf_text)?;
         let travel = profile.travel_half_m();
         if (travel - mechanics.travel_half_m).abs() > 1e-4 {
@@ -93,14 +93,87 @@ impl Rig {
             return Err(ModelError::Inconsistent { file: profile_path.to_path_buf(), message: format!(
                 "limit_switch.position_m = {switch} lies beyond the end of travel ±{} m: expected it within the travel", mechanics.travel_half_m) });
         }
-        Ok(Rig {
+        let rig = Rig {
             id: profile.id.clone(),
             origin,
             gravity_m_s2: profile.environment.gravity_m_s2.value,
             mechanics,
             hardware: Some(profile),
             default_gains: None,
+        };
+        rig.check_measured(profile_path, profile_text)?;
+        Ok(rig)
+    }
+
+    /// `[measured]` names known parameters, each inside the value ± tol the
+    /// profile declares: a measurement outside what we said we believe means
+    /// the tolerance (or the measurement) is wrong, and a campaign sampling
+    /// that tolerance would not cover the real rig.
+    fn check_measured(&self, profile_path: &Path, text: &str) -> Result<(), ModelError> {
+        let Some(h) = &self.hardware else { return Ok(()) };
+        let Some(m) = &h.measured else { return Ok(()) };
+        let fail = |key: &str, span: std::ops::Range<usize>, message: String| {
+            let pos = (span.end > 0 && span.end <= text.len()).then(|| crate::error::TextPos::of_offset(text, span.start));
+            ModelError::Profile { file: profile_path.to_path_buf(), pos, key: format!("measured.values.{key}"), message }
+        };
+        for (key, v) in &m.values {
+            let value = *v.get_ref();
+            let Some((nominal, tol)) = self.nominal_and_tol(key) else {
+                let mut known: Vec<&str> = MECHANICAL_KEYS.to_vec();
+                known.extend(h.params().into_iter().map(|(k, _)| k));
+                return Err(fail(key, v.span(), format!("unknown parameter '{key}': expected one of {}", known.join(", "))));
+            };
+            if let Err(e) = self.overridden(key, value) {
+                return Err(fail(key, v.span(), e));
+            }
+            if (value - nominal).abs() > tol * (1.0 + 1e-12) {
+                return Err(fail(key, v.span(), format!(
+                    "measured {key} = {value} lies outside the profile's {nominal} ± {tol}: expected a value within the tolerance (widen tol if the measurement is right)")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The profile's value and tolerance of a parameter key (mechanical keys
+    /// from the URDF and `[urdf_tolerances]`).
+    pub fn nominal_and_tol(&self, key: &str) -> Option<(f64, f64)> {
+        let h = self.hardware.as_ref()?;
+        let m = &self.mechanics;
+        let t = &h.urdf_tolerances;
+        Some(match key {
+            "cart_mass_kg" => (m.cart_mass_kg, t.cart_mass_kg.tol),
+            "pendulum_mass_kg" => (m.pendulum_mass_kg, t.pendulum_mass_kg.tol),
+            "com_distance_m" => (m.com_distance_m, t.com_distance_m.tol),
+            "inertia_com_kg_m2" => (m.inertia_com_kg_m2, t.inertia_com_kg_m2.tol),
+            "cart_coulomb_n" => (m.cart_coulomb_n, t.cart_coulomb_n.tol),
+            "cart_viscous_n_s_m" => (m.cart_viscous_n_s_m, t.cart_viscous_n_s_m.tol),
+            "pivot_damping_n_m_s_rad" => (m.pivot_damping_n_m_s_rad, t.pivot_damping_n_m_s_rad.tol),
+            "effort_limit_n" => (m.effort_limit_n?, t.effort_limit_n.tol),
+            "gravity_m_s2" => (h.environment.gravity_m_s2.value, h.environment.gravity_m_s2.tol),
+            _ => h.params().into_iter().find(|(k, _)| *k == key).map(|(_, p)| (p.value, p.tol))?,
         })
+    }
+
+    /// The rig as its plant was measured: the profile's `[measured]` values
+    /// in place of the written ones (checked when the rig was loaded). The
+    /// controller is built from `self`; the simulated world from this. A rig
+    /// without `[measured]` is returned as it is.
+    pub fn as_measured(&self) -> Result<Rig, String> {
+        let Some(m) = self.hardware.as_ref().and_then(|h| h.measured.as_ref()) else { return Ok(self.clone()) };
+        let mut rig = self.clone();
+        for (key, v) in &m.values {
+            rig = rig.overridden(key, *v.get_ref())?;
+        }
+        if let Some(h) = rig.hardware.as_mut() {
+            h.measured = None;
+        }
+        Ok(rig)
+    }
+
+    /// The `[measured]` values and their source, for reports.
+    pub fn measured_values(&self) -> Option<(&str, Vec<(&str, f64)>)> {
+        let m = self.hardware.as_ref()?.measured.as_ref()?;
+        Some((m.source.as_str(), m.values.iter().map(|(k, v)| (k.as_str(), *v.get_ref())).collect()))
     }
 
     /// The same rig under another gravity.

@@ -246,3 +246,52 @@ fn urdf_travel_disagrees_with_the_track() {
     // And the unedited texts agree.
     Rig::from_texts(RigOrigin::Embedded, profile, SEED_PROFILE, urdf, SEED_URDF).expect("the seed rig loads");
 }
+
+/// The seed profile with `[measured]` edited, loaded as a whole rig (the
+/// checks against the URDF's values need both files).
+fn rig_fail(text: &str) -> ModelError {
+    match Rig::from_texts(RigOrigin::Embedded, Path::new(FILE), text, Path::new("rigs/test/cartpole.urdf"), SEED_URDF) {
+        Ok(_) => panic!("the edited profile should be rejected"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn a_measured_value_outside_its_tolerance_is_refused_at_its_place() {
+    // Kt's tolerance is ±0.0005 about 0.00979762.
+    let text = edit("\"motor.torque_constant_n_m_a\" = 0.00953", "\"motor.torque_constant_n_m_a\" = 0.0090");
+    let e = rig_fail(&text);
+    check(&e, "measured.values.motor.torque_constant_n_m_a", pos_in(&text, "\"motor.torque_constant_n_m_a\" = 0.0090", "0.0090"), &["within the tolerance", "0.00979762 ± 0.0005"]);
+}
+
+#[test]
+fn a_measured_mechanical_value_is_checked_against_the_urdf_and_its_tolerance() {
+    // The URDF's Coulomb level is 0.06 N with ±0.04 from [urdf_tolerances].
+    let text = edit("cart_coulomb_n = 0.054", "cart_coulomb_n = 0.11");
+    let e = rig_fail(&text);
+    check(&e, "measured.values.cart_coulomb_n", pos_in(&text, "cart_coulomb_n = 0.11", "0.11"), &["0.06 ± 0.04"]);
+}
+
+#[test]
+fn an_unknown_measured_parameter_is_refused_with_the_known_ones() {
+    let text = edit("cart_coulomb_n = 0.054", "cart_friction = 0.054");
+    let e = rig_fail(&text);
+    check(&e, "measured.values.cart_friction", pos_in(&text, "cart_friction = 0.054", "0.054"), &["unknown parameter", "cart_coulomb_n", "motor.resistance_ohm"]);
+}
+
+#[test]
+fn the_measured_plant_differs_from_the_written_rig_only_in_the_measured_values() {
+    let rig = Rig::seed();
+    let plant = rig.as_measured().unwrap();
+    let (_, values) = rig.measured_values().expect("the seed rig has [measured]");
+    assert_eq!(values.len(), 4);
+    for (key, v) in values {
+        assert_eq!(plant.nominal_and_tol(key).unwrap().0, v, "{key}");
+        assert_ne!(rig.nominal_and_tol(key).unwrap().0, v, "{key}: a measured value equal to the written one says nothing");
+    }
+    // Everything the controller is built from stays: the identified model.
+    let a = rig.actuator_model().unwrap();
+    assert!((a.c_m_s2_per_v - 6.50454).abs() < 1e-4 && (a.d_per_s + 33.0202).abs() < 1e-3, "{a:?}");
+    assert_eq!(plant.measured_values(), None, "as_measured is applied once");
+    assert_eq!(plant.mechanics.cart_mass_kg, rig.mechanics.cart_mass_kg);
+}

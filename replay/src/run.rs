@@ -157,15 +157,23 @@ pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, 
         None => LoopMode::OpenLoop,
     };
     let latency_s = opts.latency_s.unwrap_or(trace.latency_s);
-    match mode {
-        LoopMode::OpenLoop => replay_open(trace, rig, opts, latency_s),
+    // The twin's world is the rig as measured; the controller (closed loop)
+    // is built from the profile as written, as the firmware was.
+    let plant = rig.as_measured()?;
+    let mut replay = match mode {
+        LoopMode::OpenLoop => replay_open(trace, &plant, opts, latency_s),
         LoopMode::ClosedLoop => {
             let Some(at) = running_at else {
                 return Err(format!("{}: closed-loop replay needs a firmware log with RUNNING records; this one has none", trace.source));
             };
-            replay_closed(trace, rig, opts, latency_s, at)
+            replay_closed(trace, rig, &plant, opts, latency_s, at)
         }
+    }?;
+    if let Some((source, values)) = rig.measured_values() {
+        let list: Vec<String> = values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        replay.notes.push(format!("twin plant: the rig's [measured] values ({}; {source})", list.join(", ")));
     }
+    Ok(replay)
 }
 
 fn metrics_for(opts: &ReplayOptions, t: &[f64], xr: &[f64], xp: &[f64], th: Option<(&[f64], &[f64])>, duty: Option<(&[i16], &[i16])>) -> PredictorReport {
@@ -235,7 +243,7 @@ fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Res
     Ok(if fw.header.start_mode == Mode::Running { Controller::new_running(config, 0, 0) } else { Controller::new(config) })
 }
 
-fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, at: usize) -> Result<Replay, String> {
+fn replay_closed(trace: &Trace, rig: &Rig, plant: &Rig, opts: &ReplayOptions, latency_s: f64, at: usize) -> Result<Replay, String> {
     let mut notes = trace.notes.clone();
     let fw = trace.firmware.as_ref().ok_or("closed-loop replay needs a firmware log")?;
     let mut ctl = firmware_controller(trace, rig, &mut notes)?;
@@ -267,7 +275,7 @@ fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64,
     let initial = state_of(&est);
     let t: Vec<f64> = trace.t_s[at..].iter().map(|t| t - trace.t_s[at]).collect();
     let first = fw.records[at];
-    let pred = closed_loop(rig, &initial, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
+    let pred = closed_loop(plant, &initial, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
     // Recorded positions from the same base: the estimate at the start plus
     // the counts since.
     let h = rig.hardware.as_ref().ok_or("no hardware profile")?;

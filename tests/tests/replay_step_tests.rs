@@ -7,12 +7,10 @@
 //! (r-files with a negative duty). The data are read from ../shared at run
 //! time; without it the tests say SKIPPED (and fail under CI).
 //!
-//! On the rig as committed the twin loses to the fit on four of the six
-//! files; the test on the embedded rig is therefore ignored with the reason,
-//! and the same assertion runs on a scratch copy of the rig with the values
-//! proposed in docs/replay.md (Kt = Ke = 0.00953, R = 6.03 Ω, Coulomb
-//! 0.054 N), which it passes. When the lead adopts those values in
-//! model/rigs/seed/, remove the `#[ignore]`.
+//! The twin's plant is the seed rig as measured (rig.toml's `[measured]`:
+//! Kt = Ke = 0.00953, R = 6.03 Ω, Coulomb 0.054 N, docs/replay.md); the
+//! profile's written values, the builder's own fit, stay what the firmware
+//! and the gains are built from.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -70,10 +68,11 @@ fn assert_twin_beats_fit(rows: &[Row], rig: &str) {
     assert!(losses.is_empty(), "{rig}: the fit beats the twin on {}", losses.join("; "));
 }
 
-/// A scratch copy of the seed rig with the proposed motor and friction values.
-fn proposed_rig(dir: &Path) -> PathBuf {
+/// A scratch copy of the seed rig without its `[measured]` table: the plant
+/// is then the builder's identified model as written.
+fn rig_without_measured(dir: &Path) -> PathBuf {
     let seed = repo_root().join("model/rigs/seed");
-    let rig = dir.join("proposed-rig");
+    let rig = dir.join("as-written-rig");
     std::fs::create_dir_all(&rig).unwrap();
     for entry in std::fs::read_dir(&seed).unwrap() {
         let p = entry.unwrap().path();
@@ -81,26 +80,17 @@ fn proposed_rig(dir: &Path) -> PathBuf {
             std::fs::copy(&p, rig.join(p.file_name().unwrap())).unwrap();
         }
     }
-    let set = |text: &str, key: &str, value: &str| -> String {
-        let at = text.find(&format!("{key} = {{ value = ")).unwrap_or_else(|| panic!("{key} in rig.toml"));
-        let start = at + key.len() + " = { value = ".len();
-        let end = start + text[start..].find(',').unwrap();
-        format!("{}{}{}", &text[..start], value, &text[end..])
-    };
-    let mut toml = std::fs::read_to_string(rig.join("rig.toml")).unwrap();
-    toml = set(&toml, "torque_constant_n_m_a", "0.00953");
-    toml = set(&toml, "back_emf_v_s_rad", "0.00953");
-    toml = set(&toml, "resistance_ohm", "6.03");
-    std::fs::write(rig.join("rig.toml"), toml).unwrap();
-    let urdf = std::fs::read_to_string(rig.join("cartpole.urdf")).unwrap();
-    let old = r#"<dynamics damping="0.0" friction="0.06"/>"#;
-    assert!(urdf.contains(old), "the seed URDF's cart friction line changed: update this test");
-    std::fs::write(rig.join("cartpole.urdf"), urdf.replacen(old, r#"<dynamics damping="0.0" friction="0.054"/>"#, 1)).unwrap();
+    let toml = std::fs::read_to_string(rig.join("rig.toml")).unwrap();
+    let at = toml.find("\n[measured]").expect("the seed rig.toml has a [measured] table");
+    std::fs::write(rig.join("rig.toml"), &toml[..at]).unwrap();
     rig
 }
 
+fn worst_ratio(rows: &[Row]) -> f64 {
+    rows.iter().map(|r| r.twin_rmse / r.fit_rmse).fold(0.0, f64::max)
+}
+
 #[test]
-#[ignore = "fails on the committed seed rig (the fit wins on l40, l60, r40, r60); needs Kt = Ke = 0.00953, R = 6.03 ohm, cart Coulomb 0.054 N (proposed in docs/replay.md, awaiting the lead)"]
 fn the_twin_beats_the_fit_on_every_step_test_with_the_seed_rig() {
     let Some(shared) = shared_or_skip("the_twin_beats_the_fit_on_every_step_test_with_the_seed_rig") else { return };
     let out = scratch("replay-step-tests-seed");
@@ -109,12 +99,18 @@ fn the_twin_beats_the_fit_on_every_step_test_with_the_seed_rig() {
 }
 
 #[test]
-fn the_twin_beats_the_fit_on_every_step_test_with_the_proposed_rig_values() {
-    let Some(shared) = shared_or_skip("the_twin_beats_the_fit_on_every_step_test_with_the_proposed_rig_values") else { return };
-    let out = scratch("replay-step-tests-proposed");
-    let rig = proposed_rig(&out);
-    let rows = replay_all(&shared, Some(&rig), &out);
-    assert_twin_beats_fit(&rows, "the proposed rig");
+fn the_measured_plant_predicts_better_than_the_builders_model_as_written() {
+    // The evidence for [measured]: with the plant as written (the builder's
+    // fit turned into motor constants, 0.06 N Coulomb) the worst twin/fit
+    // RMSE ratio over the six files is well above 1; the measured values
+    // bring it below 1. If the measured table stopped mattering, this fails.
+    let Some(shared) = shared_or_skip("the_measured_plant_predicts_better_than_the_builders_model_as_written") else { return };
+    let out = scratch("replay-step-tests-as-written");
+    let written = replay_all(&shared, Some(&rig_without_measured(&out)), &out);
+    let measured = replay_all(&shared, None, &out);
+    let (w, m) = (worst_ratio(&written), worst_ratio(&measured));
+    eprintln!("worst twin/fit RMSE ratio: as written {w:.3}, measured {m:.3}");
+    assert!(m < 1.0 && w > 1.0 && m < w, "as written {w:.3}, measured {m:.3}");
 }
 
 #[test]

@@ -98,6 +98,7 @@ pub fn summary_json(setup: &RunSetup, o: &RunOutcome) -> Value {
         "latency_s": setup.latency_s,
         "gains": { "k": setup.k, "source": setup.gains_source },
         "warnings": setup.warnings,
+        "plant_measured": setup.measured.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
         "events": o.events.iter().map(|(t, e)| json!({"t_s": t, "text": e})).collect::<Vec<_>>(),
     })
 }
@@ -110,6 +111,10 @@ pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
         "  rig {}, physics {} s × {} iterations, control every {} s, latency {} s",
         setup.rig.id, setup.physics_dt_s, setup.solver_iterations, setup.control_period_s, setup.latency_s
     );
+    if !setup.measured.is_empty() {
+        let list: Vec<String> = setup.measured.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        println!("  plant as measured (rig.toml [measured]): {}", list.join(", "));
+    }
     if let Some(k) = setup.k {
         println!("  gains K = [{}] from {}", k.map(|v| format!("{v:.6}")).join(", "), setup.gains_source);
     }

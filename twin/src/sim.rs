@@ -81,6 +81,9 @@ pub struct RunSetup {
     pub warnings: Vec<String>,
     /// The controller constants when the rig has a hardware profile.
     pub config: Option<ControllerConfig>,
+    /// The base rig's `[measured]` values the plant runs with (empty: the
+    /// plant is the profile as written).
+    pub measured: Vec<(String, f64)>,
 }
 
 /// What a run produced.
@@ -110,7 +113,9 @@ pub fn to_ns(t_s: f64) -> u64 {
 /// Resolve a scenario against a rig: overrides, gains, timing. `gains_override`
 /// is the command line's `--gains`, which beats the scenario's own.
 pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_override: Option<&Path>) -> Result<RunSetup, String> {
-    let mut rig = base_rig.clone();
+    // The world is the rig as measured ([measured] in rig.toml); overrides
+    // apply on top of it. The controller is built from `base_rig` below.
+    let mut rig = base_rig.as_measured().map_err(|e| format!("{}: {e}", scenario_path.display()))?;
     for (key, value) in &scenario.overrides {
         rig = rig.overridden(key, *value).map_err(|e| format!("{}: [overrides] {e}", scenario_path.display()))?;
     }
@@ -207,6 +212,7 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         gains_source,
         warnings,
         config,
+        measured: base_rig.measured_values().map(|(_, v)| v.into_iter().map(|(k, x)| (k.to_string(), x)).collect()).unwrap_or_default(),
     })
 }
 

@@ -102,6 +102,10 @@ pub struct RunRecord {
 
 /// The scenario of run `index`: everything drawn from (seed, index).
 pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, String> {
+    // Sample around the rig as measured: that is the best estimate of the
+    // real plant, and [measured] values lie inside the declared tolerances.
+    let measured = rig.as_measured()?;
+    let rig = &measured;
     let h = rig.hardware.as_ref().ok_or("a campaign needs the rig's hardware profile (rig.toml): tolerances come from there")?;
     let mut rng = Rng::derive(seed, index);
     let mut overrides = BTreeMap::new();
