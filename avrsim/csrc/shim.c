@@ -116,6 +116,7 @@ typedef struct avrsim {
 	size_t nuart, capuart;
 
 	uint64_t wake_at; /* cycle of the armed wake timer, 0 = none */
+	int patched_mode14; /* timers whose WGM mode 14 entry was corrected */
 } avrsim_t;
 
 /* ---- logging: keep simavr errors on stderr, drop the chatter ---- */
@@ -369,6 +370,17 @@ avrsim_t *avrsim_new(const char *elf_path, const char *mcu, uint32_t freq, char 
 			continue;
 		if (!strcmp(io->kind, "timer")) {
 			avr_timer_t *t = (avr_timer_t *)io;
+			/* simavr 1.6 bug #579 (fixed upstream in 2026): the 16-bit
+			 * timers' WGM mode 14 (fast PWM, TOP = ICR) is tabled as
+			 * phase-correct PWM (ICPWM). The waveform looks the same,
+			 * but in that kind an OCR write never re-arms the compare:
+			 * duty changes are ignored until TCCR/ICR is rewritten.
+			 * Table it as fast PWM with TOP = ICR. */
+			if (t->r_tcnth && t->wgm_op[14].kind == avr_timer_wgm_pwm &&
+			    t->wgm_op[14].top == avr_timer_wgm_reg_icr) {
+				t->wgm_op[14].kind = avr_timer_wgm_fast_pwm;
+				s->patched_mode14++;
+			}
 			for (int c = 0; c < AVR_TIMER_COMP_COUNT; c++) {
 				avr_regbit_t pin = t->comp[c].com_pin;
 				if (!t->comp[c].r_ocr || !pin.reg || s->ntcomps >= MAX_TCOMP)
@@ -656,4 +668,21 @@ int avrsim_eint_stats(const avrsim_t *s, size_t i, avrsim_eint_stats_t *out)
 		return -1;
 	*out = s->eints[i].st;
 	return 0;
+}
+
+/* debugging aid: the simulated timer state of compare output i */
+uint64_t avrsim_debug_tcomp(avrsim_t *s, int i, int what)
+{
+	if (i < 0 || i >= s->ntcomps || s->terminated)
+		return 0;
+	tcomp_t *tc = &s->tcomps[i];
+	switch (what) {
+	case 0: return tc->t->comp[tc->comp].comp_cycles;
+	case 1: return tc->t->tov_base;
+	case 2: return tc->t->tov_cycles;
+	case 3: return (uint64_t)tc->t->name << 8 | (uint64_t)tc->comp;
+	case 4: return tc->t->wgm_op_mode_kind;
+	case 5: return (uint64_t)s->patched_mode14;
+	default: return 0;
+	}
 }

@@ -371,6 +371,14 @@ impl Avr {
         self.irq_latency().into_iter().find(|l| l.vector_addr == addr)
     }
 
+    /// Debugging aid: simavr's state of timer compare output `i` (in the
+    /// shim's discovery order): `what` = 0 comp_cycles, 1 tov_base,
+    /// 2 tov_cycles, 3 (timer name << 8 | comparator), 4 waveform kind.
+    #[doc(hidden)]
+    pub fn debug_timer_comp(&self, i: i32, what: i32) -> u64 {
+        self.raw.debug_tcomp(i, what)
+    }
+
     fn check_pin(&self, pin: Pin) -> Result<(), AvrError> {
         if self.raw.has_pin(pin.port, pin.bit) { Ok(()) } else { Err(AvrError::NoSuchPin(pin)) }
     }

@@ -64,6 +64,7 @@ mod imp {
         fn avrsim_read_data(s: *mut c_void, addr: u16) -> c_int;
         fn avrsim_eint_count(s: *const c_void) -> usize;
         fn avrsim_eint_stats(s: *const c_void, i: usize, out: *mut CEintStats) -> c_int;
+        fn avrsim_debug_tcomp(s: *mut c_void, i: c_int, what: c_int) -> u64;
     }
 
     /// Owns one `avrsim_t`. Every call goes through `&mut self` or `&self`;
@@ -148,6 +149,12 @@ mod imp {
         }
     }
 
+    impl Raw {
+        pub fn debug_tcomp(&self, i: i32, what: i32) -> u64 {
+            unsafe { avrsim_debug_tcomp(self.p(), i, what) }
+        }
+    }
+
     impl Drop for Raw {
         fn drop(&mut self) {
             // SAFETY: made by avrsim_new, freed exactly once here.
@@ -208,6 +215,9 @@ mod imp {
             match self.0 {}
         }
         pub fn eint_stats(&self) -> Vec<CEintStats> {
+            match self.0 {}
+        }
+        pub fn debug_tcomp(&self, _i: i32, _what: i32) -> u64 {
             match self.0 {}
         }
     }
