@@ -1,10 +1,7 @@
 //! Captured hardware logs, replayed against the twin.
 //!
-//! - [`line`]: one telemetry line → typed header, record or event
-//!   ([`parse_line`], the inverse of `controllers::telemetry`; format in
-//!   `docs/serial-log.md`).
-//! - [`stream`]: the whole log, streamed in constant memory, with every kind
-//!   of damage counted and located ([`stream::read_log`]).
+//! - [`line`], [`stream`]: the `serial-log` crate's parser and damage-counting
+//!   streaming reader, re-exported (format in `docs/serial-log.md`).
 //! - [`capture`]: a summary of a capture in memory (the simavr smoke test and
 //!   `replay-check` use it).
 //! - [`csvlog`]: CSV logs of other rigs through a column mapping.
@@ -21,14 +18,13 @@ pub mod csvlog;
 pub mod drive;
 pub mod fit;
 pub mod fwlog;
-pub mod line;
 pub mod metrics;
 pub mod output;
 pub mod run;
 pub mod schedule;
 pub mod serial;
-pub mod stream;
 pub mod trace;
 
+pub use serial_log::{line, stream};
 pub use controllers::telemetry::{EventLine, Record};
-pub use line::{HeaderLine, Line, LineError, MAX_LINE_LEN, parse_line};
+pub use serial_log::line::{HeaderLine, Line, LineError, MAX_LINE_LEN, parse_line};
