@@ -670,19 +670,21 @@ int avrsim_eint_stats(const avrsim_t *s, size_t i, avrsim_eint_stats_t *out)
 	return 0;
 }
 
-/* debugging aid: the simulated timer state of compare output i */
-uint64_t avrsim_debug_tcomp(avrsim_t *s, int i, int what)
+/* The timer behind the compare output on pin (port, bit): the cycle its
+ * present period began (its last overflow) and the period's length in
+ * cycles. 0 on success, -1 when no timer compare output drives the pin. */
+int avrsim_timer_period(avrsim_t *s, uint8_t port, uint8_t bit, uint64_t *start, uint64_t *cycles)
 {
-	if (i < 0 || i >= s->ntcomps || s->terminated)
-		return 0;
-	tcomp_t *tc = &s->tcomps[i];
-	switch (what) {
-	case 0: return tc->t->comp[tc->comp].comp_cycles;
-	case 1: return tc->t->tov_base;
-	case 2: return tc->t->tov_cycles;
-	case 3: return (uint64_t)tc->t->name << 8 | (uint64_t)tc->comp;
-	case 4: return tc->t->wgm_op_mode_kind;
-	case 5: return (uint64_t)s->patched_mode14;
-	default: return 0;
+	avr_ioport_t *p = find_port(s, (char)port);
+	if (!p || bit > 7 || s->terminated)
+		return -1;
+	for (int i = 0; i < s->ntcomps; i++) {
+		tcomp_t *tc = &s->tcomps[i];
+		if (tc->io == p && tc->bit == bit) {
+			*start = tc->t->tov_base;
+			*cycles = tc->t->tov_cycles;
+			return 0;
+		}
 	}
+	return -1;
 }

@@ -115,6 +115,13 @@ pub enum RunState {
 }
 
 /// Interrupt latency figures for one external interrupt (INT0, INT1, …).
+/// A timer's present period, in CPU cycles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TimerPeriod {
+    pub start_cycle: u64,
+    pub period_cycles: u64,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IrqLatency {
     /// The vector number (INT0 = 1, INT1 = 2 on the ATmega328P).
@@ -371,12 +378,11 @@ impl Avr {
         self.irq_latency().into_iter().find(|l| l.vector_addr == addr)
     }
 
-    /// Debugging aid: simavr's state of timer compare output `i` (in the
-    /// shim's discovery order): `what` = 0 comp_cycles, 1 tov_base,
-    /// 2 tov_cycles, 3 (timer name << 8 | comparator), 4 waveform kind.
-    #[doc(hidden)]
-    pub fn debug_timer_comp(&self, i: i32, what: i32) -> u64 {
-        self.raw.debug_tcomp(i, what)
+    /// The timer whose compare output drives `pin` (OC1A = PB1): the
+    /// cycle its present period began (its last overflow) and the period's
+    /// length in cycles. `None` when no timer output is on that pin.
+    pub fn timer_period(&self, pin: Pin) -> Option<TimerPeriod> {
+        self.raw.timer_period(pin.port, pin.bit).map(|(start_cycle, period_cycles)| TimerPeriod { start_cycle, period_cycles })
     }
 
     fn check_pin(&self, pin: Pin) -> Result<(), AvrError> {

@@ -64,7 +64,7 @@ mod imp {
         fn avrsim_read_data(s: *mut c_void, addr: u16) -> c_int;
         fn avrsim_eint_count(s: *const c_void) -> usize;
         fn avrsim_eint_stats(s: *const c_void, i: usize, out: *mut CEintStats) -> c_int;
-        fn avrsim_debug_tcomp(s: *mut c_void, i: c_int, what: c_int) -> u64;
+        fn avrsim_timer_period(s: *mut c_void, port: u8, bit: u8, start: *mut u64, cycles: *mut u64) -> c_int;
     }
 
     /// Owns one `avrsim_t`. Every call goes through `&mut self` or `&self`;
@@ -150,8 +150,9 @@ mod imp {
     }
 
     impl Raw {
-        pub fn debug_tcomp(&self, i: i32, what: i32) -> u64 {
-            unsafe { avrsim_debug_tcomp(self.p(), i, what) }
+        pub fn timer_period(&self, port: u8, bit: u8) -> Option<(u64, u64)> {
+            let (mut start, mut cycles) = (0u64, 0u64);
+            (unsafe { avrsim_timer_period(self.p(), port, bit, &mut start, &mut cycles) } == 0).then_some((start, cycles))
         }
     }
 
@@ -217,7 +218,7 @@ mod imp {
         pub fn eint_stats(&self) -> Vec<CEintStats> {
             match self.0 {}
         }
-        pub fn debug_tcomp(&self, _i: i32, _what: i32) -> u64 {
+        pub fn timer_period(&self, _port: u8, _bit: u8) -> Option<(u64, u64)> {
             match self.0 {}
         }
     }

@@ -111,6 +111,21 @@ fn timer1_fast_pwm_mode14_oc1a_is_high_for_ocr1a_plus_one_cycles() {
 }
 
 #[test]
+fn timer_period_gives_the_pwm_timers_period_start_and_length() {
+    let Some(mut avr) = load("pil") else { return };
+    avr.watch_output(Pin::PB1).unwrap();
+    assert_eq!(avr.run_until(400_000, &[]), RunState::Running);
+    let p = pulses(&changes_of(&mut avr, Pin::PB1));
+    let tp = avr.timer_period(Pin::PB1).expect("OC1A is on PB1");
+    assert_eq!(tp.period_cycles, 32_000);
+    let last_rise = p.last().unwrap().0;
+    // the last period began at or after the last rise seen, on the same grid
+    assert_eq!((tp.start_cycle - last_rise) % 32_000, 0, "{tp:?}, rises {p:?}");
+    assert!(tp.start_cycle <= avr.cycle() && avr.cycle() - tp.start_cycle < 32_000, "{tp:?} at {}", avr.cycle());
+    assert_eq!(avr.timer_period(Pin::PD2), None, "no timer output on PD2");
+}
+
+#[test]
 fn uart0_at_1_mbaud_sends_the_exact_string() {
     let Some(mut avr) = load("pil") else { return };
     avr.run_until(50_000, &[]);
