@@ -130,6 +130,9 @@ static PENDING_DIR_HIGH: Shared<bool> = Shared::new(false);
 /// Whether OC1A drives D9 from the next period (off for duty 0: fast PWM
 /// with OCR1A = 0 would still give a one-cycle pulse per period).
 static PENDING_PWM_ON: Shared<bool> = Shared::new(false);
+/// Whether the last period OC1A drove had full duty: no compare match
+/// cleared the OC1A latch, so it is still high.
+static LAST_ON_WAS_FULL: Shared<bool> = Shared::new(false);
 
 // The UART transmit ring: `TX_HEAD` written by the main loop only, `TX_TAIL`
 // by USART_UDRE only; one slot stays empty, so 255 bytes fit.
@@ -271,9 +274,29 @@ fn set_duty(duty: i16) {
     let toward_positive_x = duty > 0;
     // LOW on the direction pin is +x on the seed rig (from rig.toml).
     let dir_high = if toward_positive_x { !DIRECTION_LOW_IS_POSITIVE_X } else { DIRECTION_LOW_IS_POSITIVE_X };
-    unsafe { TC1::steal() }.ocr1a().write(|w| unsafe { w.bits(duty_to_ocr(magnitude)) });
+    let ocr = duty_to_ocr(magnitude);
+    unsafe { TC1::steal() }.ocr1a().write(|w| unsafe { w.bits(ocr) });
     PENDING_DIR_HIGH.set(duty != 0 && dir_high);
     PENDING_PWM_ON.set(magnitude != 0);
+    if magnitude == 0 {
+        return;
+    }
+    // From a period with OC1A off, connect it now, before the coming period
+    // starts: with COM1A = 0 the timer does not set the OC1A latch at BOTTOM,
+    // so connected by the overflow handler (after BOTTOM) the first pulse
+    // would be lost — a period of no drive each time the motor starts from
+    // zero duty (found by the processor-in-the-loop run, docs/pil.md). The
+    // latch is low unless the last driven period was at full duty (no
+    // compare match cleared it); then the handler connects it as before.
+    interrupt::free(|_| {
+        let tc1 = unsafe { TC1::steal() };
+        if tc1.tccr1a().read().bits() & TCCR1A_COM1A1 == 0 && !LAST_ON_WAS_FULL.get() {
+            let dir = if dir_high { DIR_PIN } else { 0 };
+            unsafe { PORTB::steal() }.portb().write(|w| unsafe { w.bits(dir) });
+            tc1.tccr1a().write(|w| unsafe { w.bits(TCCR1A_COM1A1 | TCCR1A_WGM11) });
+        }
+    });
+    LAST_ON_WAS_FULL.set(ocr > TIMER1_TOP);
 }
 
 #[cfg(not(feature = "bench-running"))]
@@ -292,12 +315,12 @@ fn read_inputs_bench(seq: u32) -> BoardInputs {
     BoardInputs { cart_counts: tri * 4, pendulum_counts: tri / 2, limit_switch_pressed: false }
 }
 
-#[cfg(not(feature = "bench-running"))]
+#[cfg(not(any(feature = "bench-running", feature = "start-running")))]
 fn new_controller() -> Controller {
     Controller::new(CONFIG)
 }
 
-#[cfg(feature = "bench-running")]
+#[cfg(any(feature = "bench-running", feature = "start-running"))]
 fn new_controller() -> Controller {
     Controller::new_running(CONFIG, 0, 0)
 }

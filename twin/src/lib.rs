@@ -13,6 +13,7 @@ pub mod rng;
 pub mod sensors;
 pub mod metrics;
 pub mod output;
+pub mod pil;
 pub mod scenario;
 pub mod sim;
 pub mod validate;

@@ -99,6 +99,7 @@ pub fn summary_json(setup: &RunSetup, o: &RunOutcome) -> Value {
         "gains": { "k": setup.k, "source": setup.gains_source },
         "warnings": setup.warnings,
         "plant_measured": setup.measured.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+        "pil": o.pil,
         "events": o.events.iter().map(|(t, e)| json!({"t_s": t, "text": e})).collect::<Vec<_>>(),
     })
 }
@@ -143,5 +144,46 @@ pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
         "  {} steps, {:.3} s simulated in {:.3} s wall: {:.1}× real time",
         o.steps, o.simulated_s, o.wall_time_s, o.real_time_factor()
     );
+    if let Some(p) = &o.pil {
+        print_pil(p);
+    }
     println!("  verdict: {}", if o.pass { "PASS" } else { "FAIL" });
+}
+
+/// The PIL figures: what the simulator measured about the firmware.
+pub fn print_pil(p: &crate::pil::PilReport) {
+    println!("  firmware {} ({}), starts in {}, gains {}, period {} µs, latency {} µs", p.firmware, p.elf, p.start_mode, p.gains_hash, p.period_us, p.latency_us);
+    println!(
+        "  control step: mean {:.0} / max {} cycles in RUNNING (max {} overall); deadline {} cycles, missed {}",
+        p.step_cycles_running_mean, p.step_cycles_running_max, p.step_cycles_max, p.deadline_cycles, p.missed_deadlines
+    );
+    println!(
+        "  sample jitter max {} µs; encoder IRQ latency INT0 max {} (mean {:.1}), INT1 max {} (mean {:.1}) cycles; {} of {} input edges missed",
+        p.sample_jitter_max_us, p.int0_latency_max_cycles, p.int0_latency_mean_cycles, p.int1_latency_max_cycles, p.int1_latency_mean_cycles,
+        p.missed_encoder_edges, p.input_edges
+    );
+    println!(
+        "  telemetry: {} records, {} damaged lines, {} missing, firmware dropped {}; PWM: {} pulses, {} of {} periods' high time off the recorded duty by > 1 cycle (worst {} cycles)",
+        p.records, p.damaged_lines, p.missing_records, p.dropped_records, p.pwm_pulses, p.pwm_periods_off, p.pwm_periods_checked, p.pwm_high_error_max_cycles
+    );
+    println!("  simavr: {} cycles ({} before t = 0), {:.1} M cycles/s = {:.2}× real time", p.avr_cycles, p.boot_cycles, p.avr_cycles_per_s / 1e6, p.avr_cycles_per_s / crate::pil::F_CPU_HZ as f64);
+    if let Some(e) = &p.ended {
+        println!("  {e}");
+    }
+}
+
+/// PIL against SIL on the same scenario.
+pub fn print_agreement(a: &crate::pil::Agreement) {
+    let c = &a.catch;
+    let w = &a.whole;
+    println!(
+        "  PIL vs {}: first {:.1} s max |Δθ| {:.5} rad, max |Δx| {:.5} m, max |Δduty| {} (tolerance {} rad, {} m: {}); whole run max |Δθ| {:.5} rad, max |Δx| {:.4} m",
+        a.reference, c.to_s, c.max_abs_dtheta_rad, c.max_abs_dx_m, c.max_abs_dduty, a.tolerance_theta_rad, a.tolerance_x_m,
+        if a.within_tolerance { "agree" } else { "DISAGREE" }, w.max_abs_dtheta_rad, w.max_abs_dx_m
+    );
+    let (p, s) = (&a.pil_after_catch, &a.sil_after_catch);
+    println!(
+        "    after {:.1} s: RMS θ {:.5} / {:.5} rad, RMS x {:.4} / {:.4} m, max |x| {:.4} / {:.4} m, RMS duty {:.1} / {:.1} (PIL / SIL)",
+        c.to_s, p.rms_theta_rad, s.rms_theta_rad, p.rms_x_m, s.rms_x_m, p.max_abs_x_m, s.max_abs_x_m, p.rms_duty, s.rms_duty
+    );
 }

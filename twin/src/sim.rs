@@ -84,6 +84,41 @@ pub struct RunSetup {
     /// The base rig's `[measured]` values the plant runs with (empty: the
     /// plant is the profile as written).
     pub measured: Vec<(String, f64)>,
+    /// Processor in the loop: the firmware ELF that runs in simavr as the
+    /// board (`None`: the controllers crate runs natively, SIL).
+    pub firmware: Option<PathBuf>,
+    /// SIL with the motor driven by the PWM pulse train the firmware's timer
+    /// makes (full supply for the high time, brake for the rest of each
+    /// period) instead of its average: the like-for-like reference a PIL
+    /// run is compared with.
+    pub pwm_pulses: bool,
+}
+
+impl RunSetup {
+    /// The same setup with the firmware ELF as the board (PIL). What the
+    /// firmware fixes at build time (period, latency, estimator, gains)
+    /// cannot follow the scenario: the warnings say which settings it ignores.
+    pub fn with_firmware(mut self, elf: &Path) -> Result<RunSetup, String> {
+        let sc = &self.scenario;
+        let what = "processor-in-the-loop (--firmware)";
+        if sc.plant.actuator != ActuatorKind::Motor || sc.sensors.kind != SensorKind::Encoders {
+            return Err(format!("{}: {what} needs plant.actuator = \"motor\" and sensors.kind = \"encoders\" (the firmware reads pins and drives PWM)", self.scenario_path.display()));
+        }
+        if sc.controller.kind == ControllerKind::None {
+            return Err(format!("{}: {what} needs a controller (controller.kind = \"lqr\" or \"supervisor\")", self.scenario_path.display()));
+        }
+        if sc.controller.period_s.is_some() || sc.controller.latency_s.is_some() {
+            self.warnings.push("PIL: the firmware's own period and latency apply (the scenario's controller.period_s / latency_s are ignored)".into());
+        }
+        if sc.sensors.x_noise_m > 0.0 || sc.sensors.theta_noise_rad > 0.0 {
+            self.warnings.push("PIL: sensor noise is not applied to the encoder pins".into());
+        }
+        if sc.controller.estimator != EstimatorKind::BackwardDifference {
+            self.warnings.push("PIL: the firmware's estimator runs (backward difference), not the scenario's".into());
+        }
+        self.firmware = Some(elf.to_path_buf());
+        Ok(self)
+    }
 }
 
 /// What a run produced.
@@ -96,6 +131,8 @@ pub struct RunOutcome {
     pub wall_time_s: f64,
     pub simulated_s: f64,
     pub events: Vec<(f64, String)>,
+    /// What the simulator measured about the firmware (PIL runs).
+    pub pil: Option<crate::pil::PilReport>,
 }
 
 impl RunOutcome {
@@ -213,6 +250,8 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         warnings,
         config,
         measured: base_rig.measured_values().map(|(_, v)| v.into_iter().map(|(k, x)| (k.to_string(), x)).collect()).unwrap_or_default(),
+        firmware: None,
+        pwm_pulses: false,
     })
 }
 
@@ -224,6 +263,41 @@ enum ControlPath {
     IdealLqr { gains: Gains, force_limit_n: f32, config: Option<ControllerConfig>, killed: Option<KillReason> },
     /// The firmware's logic on encoder counts (software in the loop).
     Board { board: SilBoard, sensors: Sensors, mode: Mode },
+    /// The firmware ELF in simavr, on pins (processor in the loop).
+    Firmware { board: Box<crate::pil::FirmwareBoard>, duty_cap: i16 },
+}
+
+/// The PWM pin's high time for a duty, ns, when the run models pulses
+/// (`None`: the average is applied). The firmware's timer: compare value
+/// round(|duty| · period_cycles / pwm_max), high for compare + 1 cycles from
+/// the period start, and all period at full duty (the compare never matches).
+fn pulse_high_ns(setup: &RunSetup, duty: i16, period_ns: u64) -> Option<u64> {
+    if !setup.pwm_pulses || duty == 0 {
+        return None;
+    }
+    let config = setup.config?;
+    let full = config.pwm_max.max(1) as u64;
+    let period_cycles = period_ns * 2 / 125;
+    let m = (duty.unsigned_abs() as u64).min(full);
+    if m == full {
+        return Some(period_ns);
+    }
+    let ocr = (2 * m * period_cycles + full) / (2 * full);
+    Some(((ocr + 1) * 125 / 2).min(period_ns))
+}
+
+/// The state `lead_s` after `s`, extrapolated with the last step's
+/// accelerations (second order in the lead).
+fn extrapolate(s: &State, theta_dd: f64, x_dd: f64, lead_s: f64) -> State {
+    if lead_s == 0.0 {
+        return *s;
+    }
+    State {
+        theta_rad: s.theta_rad + lead_s * s.theta_dot_rad_s + 0.5 * lead_s * lead_s * theta_dd,
+        theta_dot_rad_s: s.theta_dot_rad_s + lead_s * theta_dd,
+        x_m: s.x_m + lead_s * s.x_dot_m_s + 0.5 * lead_s * lead_s * x_dd,
+        x_dot_m_s: s.x_dot_m_s + lead_s * x_dd,
+    }
 }
 
 /// One command from the controller side, and what it reports.
@@ -291,6 +365,12 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
     plant.set_state(&initial);
 
     let mut path = match (sc.controller.kind, sc.sensors.kind) {
+        (kind, _) if setup.firmware.is_some() => {
+            let elf = setup.firmware.as_deref().ok_or("no firmware")?;
+            let board = crate::pil::FirmwareBoard::start(elf, rig, &initial, kind == ControllerKind::Lqr)?;
+            let duty_cap = setup.config.map_or(i16::MAX, |c| c.duty_cap);
+            ControlPath::Firmware { board: Box::new(board), duty_cap }
+        }
         (ControllerKind::None, _) => ControlPath::None,
         (_, SensorKind::Ideal) => {
             let k = setup.k.ok_or("the LQR path needs gains")?;
@@ -365,6 +445,7 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
     let mut next_tick_k: u64 = 0;
     let mut announced_pushes = vec![false; pushes.len()];
 
+    let pil = matches!(path, ControlPath::Firmware { .. });
     let wall = Instant::now();
     let mut n: u64 = 0;
     // The previous step's state, for the accelerations a mid-step sample needs.
@@ -389,24 +470,36 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
             Some(p) if !tapped => ((state.theta_dot_rad_s - p.theta_dot_rad_s) / dt, (state.x_dot_m_s - p.x_dot_m_s) / dt),
             _ => (0.0, 0.0),
         };
+        // The firmware in simavr: pins driven from the predicted motion,
+        // its PWM pulses become actuator commands at their own times.
+        if let ControlPath::Firmware { board, duty_cap } = &mut path {
+            let step = board.advance(t0, t1, |lead| extrapolate(&state, theta_dd, x_dd, lead))?;
+            for r in &step.records {
+                latest.mode = Some(r.mode);
+                latest.readings = (r.cart_counts, r.pendulum_counts, r.limit_switch);
+                latest.kill = match r.mode {
+                    Mode::Killed(k) => Some(k),
+                    _ => None,
+                };
+                latest.saturated = r.mode == Mode::Running && r.duty.abs() >= *duty_cap;
+                latest.command.duty = r.duty;
+            }
+            for e in &step.events {
+                let (text, _) = crate::pil::event_text(&e.event);
+                emit(&mut events, observers, secs(t1), text);
+            }
+            for (at, duty) in step.commands {
+                pending.push_back((at, Tick { command: ActuatorCommand { duty, force_n: 0.0 }, ..latest }));
+            }
+        }
         // Control ticks inside this step: sample, compute; each command acts
         // after the latency.
-        while next_tick_k * period_ns < t1 {
+        while !pil && next_tick_k * period_ns < t1 {
             let tk = next_tick_k * period_ns;
             next_tick_k += 1;
             // A tick inside the step samples the state extrapolated to its
             // time with the last step's accelerations (second order in the lead).
-            let lead = secs(tk - t0);
-            let sampled = if lead == 0.0 {
-                state
-            } else {
-                State {
-                    theta_rad: state.theta_rad + lead * state.theta_dot_rad_s + 0.5 * lead * lead * theta_dd,
-                    theta_dot_rad_s: state.theta_dot_rad_s + lead * theta_dd,
-                    x_m: state.x_m + lead * state.x_dot_m_s + 0.5 * lead * lead * x_dd,
-                    x_dot_m_s: state.x_dot_m_s + lead * x_dd,
-                }
-            };
+            let sampled = extrapolate(&state, theta_dd, x_dd, secs(tk - t0));
             let now_us = ((tk / 1000) & 0xffff_ffff) as u32;
             let tick = control_tick(&mut path, &sampled, now_us, &actuator, setup);
             if let Some((from, to, reason)) = tick.1 {
@@ -416,7 +509,19 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
                 };
                 emit(&mut events, observers, secs(tk), text);
             }
-            pending.push_back((tk + latency_ns, tick.0));
+            let due = tk + latency_ns;
+            match pulse_high_ns(setup, tick.0.command.duty, period_ns) {
+                Some(high_ns) => {
+                    let full = setup.config.map_or(255, |c| c.pwm_max);
+                    let on = ActuatorCommand { duty: full * tick.0.command.duty.signum(), ..tick.0.command };
+                    pending.push_back((due, Tick { command: on, ..tick.0 }));
+                    if high_ns < period_ns {
+                        let off = ActuatorCommand { duty: 0, ..tick.0.command };
+                        pending.push_back((due + high_ns, Tick { command: off, ..tick.0 }));
+                    }
+                }
+                None => pending.push_back((due, tick.0)),
+            }
             latest = tick.0;
         }
         // The actuator, piecewise across command switches within the step.
@@ -463,13 +568,16 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
         }
         let balancing = match latest.mode {
             Some(m) => m == Mode::Running,
-            None => !matches!(path, ControlPath::None) && latest.kill.is_none(),
+            // PIL before the firmware's first record: not balancing yet.
+            None => !matches!(path, ControlPath::None | ControlPath::Firmware { .. }) && latest.kill.is_none(),
         };
         let sample = Sample {
             t_s: secs(t1),
             state: after,
             force_n,
-            duty: active.command.duty,
+            // Pulses on the pins (PIL, or SIL with pwm_pulses): the duty the
+            // controller commanded, not the pulse level.
+            duty: if pil || setup.pwm_pulses { latest.command.duty } else { active.command.duty },
             current_a: out.current_a,
             voltage_v: out.voltage_v,
             mode: latest.mode,
@@ -479,7 +587,7 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
             limit_switch: latest.readings.2,
             balancing,
             kill_reason: latest.kill.map(|k| k.as_str()),
-            saturated: active.saturated,
+            saturated: if pil { latest.saturated } else { active.saturated },
             disturbance_n: disturbance,
             hand_torque_n_m: hand,
         };
@@ -495,14 +603,19 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
     let wall_time_s = wall.elapsed().as_secs_f64();
     let criteria = evaluate(&sc.criteria, &metrics);
     let pass = criteria.iter().all(|c| c.pass);
-    Ok(RunOutcome { metrics, criteria, pass, steps: n, wall_time_s, simulated_s: secs(n * dt_ns), events })
+    let pil_report = match &mut path {
+        ControlPath::Firmware { board, .. } => Some(board.finish()),
+        _ => None,
+    };
+    Ok(RunOutcome { metrics, criteria, pass, steps: n, wall_time_s, simulated_s: secs(n * dt_ns), events, pil: pil_report })
 }
 
 type Transition = (String, String, Option<KillReason>);
 
 fn control_tick(path: &mut ControlPath, state: &State, now_us: u32, actuator: &Actuator, setup: &RunSetup) -> (Tick, Option<Transition>) {
     match path {
-        ControlPath::None => (
+        // The firmware keeps its own time: it has no ticks to be called for.
+        ControlPath::None | ControlPath::Firmware { .. } => (
             Tick { command: ActuatorCommand::default(), mode: None, estimate: None, readings: (0, 0, false), kill: None, saturated: false },
             None,
         ),

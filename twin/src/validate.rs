@@ -170,9 +170,14 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
     })
 }
 
-/// Run one sampled scenario.
-pub fn run_one(rig: &Rig, sc: &Scenario, index: u64) -> Result<RunRecord, String> {
-    let setup = sim::prepare(sc, Path::new(&format!("run-{index}")), rig, None)?;
+/// Run one sampled scenario (on `firmware` in simavr when given: its own
+/// period, latency and estimator then apply, and the sampled sensor noise
+/// does not reach its pins).
+pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) -> Result<RunRecord, String> {
+    let mut setup = sim::prepare(sc, Path::new(&format!("run-{index}")), rig, None)?;
+    if let Some(elf) = firmware {
+        setup = setup.with_firmware(elf)?;
+    }
     let o = sim::run(&setup, &mut [])?;
     let m = &o.metrics;
     Ok(RunRecord {
@@ -261,6 +266,9 @@ pub struct Report {
     pub safe_to_flash: bool,
     pub verdict_reasons: Vec<String>,
     pub records: Vec<RunRecord>,
+    /// Processor in the loop: the firmware ELF every run ran on (absent: SIL).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub firmware: Option<String>,
     pub wall_time_s: f64,
 }
 
@@ -351,6 +359,7 @@ pub fn report(
         safe_to_flash: reasons.is_empty(),
         verdict_reasons: reasons,
         records,
+        firmware: None,
         wall_time_s,
     }
 }

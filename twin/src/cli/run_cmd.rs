@@ -40,6 +40,11 @@ pub struct RunArgs {
     /// Recording rows every this many seconds (default: every control period).
     #[arg(long, value_name = "S")]
     pub rrd_period: Option<f64>,
+    /// Processor in the loop: run this firmware ELF in simavr as the board
+    /// (needs the `pil` feature); the same scenario also runs in SIL and the
+    /// summary shows how closely the two agree.
+    #[arg(long, value_name = "ELF")]
+    pub firmware: Option<PathBuf>,
     /// Print nothing but errors (the exit code tells pass/fail).
     #[arg(long, short)]
     pub quiet: bool,
@@ -54,7 +59,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         ),
     };
     let rig = args.rig.load()?;
-    let setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
+    let sil_setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
+    let setup = match &args.firmware {
+        Some(elf) => sil_setup.clone().with_firmware(elf)?,
+        None => sil_setup.clone(),
+    };
     let every = match args.rrd_period {
         Some(p) if p.is_finite() && p > 0.0 => ((p / setup.physics_dt_s).round() as u64).max(1),
         Some(p) => return Err(format!("--rrd-period {p}: expected a period > 0 s")),
@@ -69,6 +78,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         Some(p) => Some(CsvWriter::create(p, scenario.output.csv_period_s)?),
         None => None,
     };
+    let mut trace = crate::pil::TrajectoryTrace::default();
     let outcome = {
         let mut observers: Vec<&mut dyn Observer> = Vec::new();
         if let Some(c) = csv.as_mut() {
@@ -77,7 +87,35 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         if let Some(r) = recorder.as_mut() {
             observers.push(r);
         }
+        if setup.firmware.is_some() {
+            observers.push(&mut trace);
+        }
         sim::run(&setup, &mut observers)?
+    };
+    // PIL: the same scenario with the controllers crate run natively, on
+    // the same pulse train (like for like) and on the averaged duty.
+    // Only a firmware with the rig's gains can be compared with SIL on them.
+    let rig_hash = sil_setup.config.map(|c| format!("{:08x}", controllers::telemetry::gains_hash(&c.gains.k)));
+    let mut not_compared = None;
+    let comparable = match (&outcome.pil, &rig_hash) {
+        (Some(p), Some(h)) if &p.gains_hash != h => {
+            not_compared = Some(format!("the firmware's gains (hash {}) are not the gains SIL runs (hash {h}, {})", p.gains_hash, sil_setup.gains_source));
+            false
+        }
+        (Some(_), _) => true,
+        _ => false,
+    };
+    let agreement = if comparable {
+        let mut against = Vec::new();
+        for pulses in [true, false] {
+            let mut sil_trace = crate::pil::TrajectoryTrace::default();
+            let sil = RunSetup { pwm_pulses: pulses, ..sil_setup.clone() };
+            sim::run(&sil, &mut [&mut sil_trace])?;
+            against.push(crate::pil::agreement(&trace, &sil_trace, if pulses { "sil-pulses" } else { "sil-average" }));
+        }
+        Some(against)
+    } else {
+        None
     };
     if let Some(r) = recorder {
         r.finish()?;
@@ -86,11 +124,24 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         c.finish()?;
     }
     if let Some(p) = &args.json {
-        let text = serde_json::to_string_pretty(&summary_json(&setup, &outcome)).map_err(|e| e.to_string())?;
+        let mut json = summary_json(&setup, &outcome);
+        if let (Some(a), Some(obj)) = (&agreement, json.as_object_mut()) {
+            obj.insert("pil_vs_sil".into(), serde_json::to_value(a).map_err(|e| e.to_string())?);
+        }
+        if let (Some(n), Some(obj)) = (&not_compared, json.as_object_mut()) {
+            obj.insert("pil_vs_sil_not_compared".into(), serde_json::Value::String(n.clone()));
+        }
+        let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
         std::fs::write(p, text + "\n").map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
     }
     if !args.quiet {
         print_summary(&setup, &outcome);
+        for a in agreement.iter().flatten() {
+            crate::output::print_agreement(a);
+        }
+        if let Some(n) = &not_compared {
+            println!("  PIL vs SIL: not compared: {n}");
+        }
     }
     Ok(if outcome.pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -113,7 +113,17 @@ fn resolve_gains(rig: &model::Rig, path: Option<&Path>) -> Result<([f64; 4], Str
 }
 
 /// Run a campaign's indices in parallel, with progress on stderr.
-fn campaign(rig: &model::Rig, k: [f64; 4], seed: u64, indices: &[u64], limits: &CampaignLimits, jobs: Option<usize>, label: &str) -> Result<Vec<RunRecord>, String> {
+#[allow(clippy::too_many_arguments)]
+fn campaign(
+    rig: &model::Rig,
+    k: [f64; 4],
+    seed: u64,
+    indices: &[u64],
+    limits: &CampaignLimits,
+    jobs: Option<usize>,
+    label: &str,
+    firmware: Option<&Path>,
+) -> Result<Vec<RunRecord>, String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.unwrap_or(0)).build().map_err(|e| e.to_string())?;
     let total = indices.len() as u64;
     let done = AtomicU64::new(0);
@@ -134,7 +144,7 @@ fn campaign(rig: &model::Rig, k: [f64; 4], seed: u64, indices: &[u64], limits: &
         indices
             .par_iter()
             .map(|&i| {
-                let r = validate::sample_scenario(rig, k, seed, i, limits).and_then(|sc| validate::run_one(rig, &sc, i));
+                let r = validate::sample_scenario(rig, k, seed, i, limits).and_then(|sc| validate::run_one(rig, &sc, i, firmware));
                 let n = done.fetch_add(1, Ordering::Relaxed) + 1;
                 match &bar {
                     Some(b) => b.inc(1),
@@ -157,6 +167,9 @@ fn campaign(rig: &model::Rig, k: [f64; 4], seed: u64, indices: &[u64], limits: &
 
 fn print_report(r: &Report) {
     println!("validation of K = [{}] ({}) on rig {}", r.k.map(|v| format!("{v:.6}")).join(", "), r.gains_source, r.rig);
+    if let Some(f) = &r.firmware {
+        println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
+    }
     println!(
         "  {} runs, seed {}{}: {} passed, {} failed — pass rate {:.2} %",
         r.records.len(),
@@ -281,7 +294,7 @@ fn sweep(args: &CampaignArgs, rig: &model::Rig, limits: &CampaignLimits, rules: 
             let kr = d.k_row();
             let k = [kr[0], kr[1], kr[2], kr[3]];
             let indices = validate::shard_indices(args.runs, None);
-            let recs = campaign(rig, k, args.seed, &indices, limits, args.jobs, &format!("qθ={q_theta} qx={q_x}"))?;
+            let recs = campaign(rig, k, args.seed, &indices, limits, args.jobs, &format!("qθ={q_theta} qx={q_x}"), None)?;
             let rep = validate::report(rig, k, "sweep", args.seed, args.runs, None, *limits, rules, recs, 0.0);
             let p95x = rep.distributions["max_abs_x_m"].p95.unwrap_or(f64::NAN);
             let settle = rep.distributions["settle_time_s"].p50;
@@ -316,14 +329,33 @@ fn sweep(args: &CampaignArgs, rig: &model::Rig, limits: &CampaignLimits, rules: 
     Ok(ExitCode::SUCCESS)
 }
 
+/// A PIL campaign validates the gains a firmware was built with: it must
+/// start balancing (start-running) and carry the K under validation.
+fn check_firmware(elf: &Path, k: [f64; 4], source: &str) -> Result<(), String> {
+    let header = crate::pil::read_header(elf)?;
+    if header.start_mode != controllers::Mode::Running {
+        return Err(format!(
+            "--firmware {}: starts in {}; a campaign samples balance runs, so it needs the firmware built with start-running (firmware-avr/build-pil.sh → balance.elf, the same logic and gains as the one flashed)",
+            elf.display(),
+            header.start_mode.as_str()
+        ));
+    }
+    let want = controllers::telemetry::gains_hash(&k.map(|v| v as f32));
+    if header.gains_hash != want {
+        return Err(format!(
+            "--firmware {}: its gains (hash {:08x}) are not the K under validation ({source}, hash {want:08x}): give --gains the file the firmware was built with (FIRMWARE_GAINS)",
+            elf.display(),
+            header.gains_hash
+        ));
+    }
+    Ok(())
+}
+
 pub fn run(args: &ValidateArgs) -> Result<ExitCode, String> {
     if let Some(ValidateAction::Merge(m)) = &args.action {
         return merge(m);
     }
     let a = &args.run;
-    if a.firmware.is_some() {
-        return Err("--firmware: processor-in-the-loop validation needs the simavr co-simulation, which this build does not have yet; validate the gains in software-in-the-loop (without --firmware)".to_string());
-    }
     if a.runs == 0 {
         return Err("--runs 0: expected at least one run".to_string());
     }
@@ -345,15 +377,22 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, String> {
     }
     let rules = VerdictRules { min_pass_rate: a.min_pass_rate, ..VerdictRules::default() };
     if a.sweep_q {
+        if a.firmware.is_some() {
+            return Err("--sweep-q with --firmware: a firmware's gains are built in; sweep in SIL, then build and validate the chosen gains".to_string());
+        }
         return sweep(a, &rig, &limits, rules);
     }
     let (k, source) = resolve_gains(&rig, a.gains.as_deref())?;
+    if let Some(elf) = &a.firmware {
+        check_firmware(elf, k, &source)?;
+    }
     let indices = validate::shard_indices(a.runs, a.shard);
     let start = Instant::now();
-    let records = campaign(&rig, k, a.seed, &indices, &limits, a.jobs, "validate")?;
+    let records = campaign(&rig, k, a.seed, &indices, &limits, a.jobs, "validate", a.firmware.as_deref())?;
     let wall = start.elapsed().as_secs_f64();
     let shard = a.shard.map(|(i, n)| format!("{i}/{n}"));
-    let r = validate::report(&rig, k, &source, a.seed, a.runs, shard, limits, rules, records, wall);
+    let mut r = validate::report(&rig, k, &source, a.seed, a.runs, shard, limits, rules, records, wall);
+    r.firmware = a.firmware.as_ref().map(|p| p.display().to_string());
     print_report(&r);
     let steps: f64 = r.records.len() as f64 * limits.duration_s / crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S;
     println!("  {:.1} s wall for {} runs: {:.0} runs/s, ≈{:.2e} physics steps/s", wall, r.records.len(), r.records.len() as f64 / wall, steps / wall);

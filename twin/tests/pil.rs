@@ -1,0 +1,127 @@
+//! Processor in the loop: the firmware ELFs that `firmware-avr/build-pil.sh`
+//! builds, run in simavr against the twin (feature `pil`).
+//!
+//! Without the ELFs the tests skip with a visible line; with CI=true a
+//! missing ELF fails (`.ci/run` builds them first).
+#![cfg(feature = "pil")]
+
+use std::path::{Path, PathBuf};
+
+use model::Rig;
+use twin::cli::suite_cmd::{FirmwareElf, Verdict, run_suite};
+use twin::pil::{self, TrajectoryTrace};
+use twin::scenario::Scenario;
+use twin::sim::{self, RunOutcome, RunSetup};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn elf(name: &str) -> Option<PathBuf> {
+    let p = repo().join("firmware-avr/target/pil").join(format!("{name}.elf"));
+    if p.is_file() {
+        return Some(p);
+    }
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("CI=true but {} is missing: run firmware-avr/build-pil.sh first", p.display());
+    }
+    eprintln!("SKIPPED: {} not built (firmware-avr/build-pil.sh)", p.display());
+    None
+}
+
+fn setup(scenario: &str) -> RunSetup {
+    let path = repo().join("scenarios").join(scenario);
+    let sc = Scenario::load(&path).unwrap();
+    sim::prepare(&sc, &path, &Rig::seed(), None).unwrap()
+}
+
+fn run_traced(setup: &RunSetup) -> (RunOutcome, TrajectoryTrace) {
+    let mut trace = TrajectoryTrace::default();
+    let o = sim::run(setup, &mut [&mut trace]).unwrap();
+    (o, trace)
+}
+
+#[test]
+fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
+    let Some(balance) = elf("balance") else { return };
+    let sil = setup("balance-5deg.toml");
+    let pil_setup = sil.clone().with_firmware(&balance).unwrap();
+    let (o, pil_trace) = run_traced(&pil_setup);
+    assert!(o.pass, "{:?}", o.criteria);
+    assert_eq!(o.metrics.kill_reason, None);
+    let p = o.pil.as_ref().expect("a PIL report");
+    assert_eq!(p.start_mode, "running");
+    assert!(p.records >= 4900, "a record every 2 ms over 10 s: {}", p.records);
+    assert_eq!((p.damaged_lines, p.missing_records, p.dropped_records), (0, 0, 0));
+    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_running_max, p.deadline_cycles);
+    assert!(p.step_cycles_running_max > 1000 && (p.step_cycles_running_max as u64) < p.deadline_cycles);
+    // The pin carries, period by period, the duty each record reports.
+    assert!(p.pwm_periods_checked >= 4900, "{}", p.pwm_periods_checked);
+    assert_eq!(p.pwm_periods_off, 0, "worst {} cycles", p.pwm_high_error_max_cycles);
+    // Sample instants: the compare-B tick, a few cycles of ISR and loop wake-up.
+    assert!(p.sample_jitter_max_us <= 20, "{}", p.sample_jitter_max_us);
+    let (_, sil_trace) = run_traced(&RunSetup { pwm_pulses: true, ..sil.clone() });
+    let a = pil::agreement(&pil_trace, &sil_trace, "sil-pulses");
+    assert!(a.within_tolerance, "{a:?}");
+    // The limit cycle afterwards is the same size in both (its phase is not).
+    let (pm, sm) = (&a.pil_after_catch, &a.sil_after_catch);
+    assert!((pm.rms_x_m / sm.rms_x_m - 1.0).abs() < 0.25, "{pm:?} vs {sm:?}");
+    assert!((pm.rms_theta_rad / sm.rms_theta_rad - 1.0).abs() < 0.25, "{pm:?} vs {sm:?}");
+}
+
+#[test]
+fn a_firmware_with_k_of_the_wrong_sign_is_killed_by_the_angle_rule() {
+    let Some(wrong) = elf("wrong-sign") else { return };
+    let s = setup("balance-5deg.toml").with_firmware(&wrong).unwrap();
+    let o = sim::run(&s, &mut []).unwrap();
+    assert!(!o.pass);
+    assert_eq!(o.metrics.kill_reason.as_deref(), Some("angle"), "{:?}", o.events);
+    assert!(o.events.iter().any(|(_, e)| e.starts_with("KILLED (angle)")), "{:?}", o.events);
+}
+
+#[test]
+fn the_start_up_sequence_runs_on_the_firmware_as_flashed() {
+    let Some(startup) = elf("startup") else { return };
+    let s = setup("startup-sequence.toml").with_firmware(&startup).unwrap();
+    let o = sim::run(&s, &mut []).unwrap();
+    assert!(o.pass, "{:?} {:?}", o.criteria, o.events);
+    let order = ["homing", "backing_off", "centring", "waiting_still", "waiting_lift", "running"];
+    let transitions: Vec<String> = order.windows(2).map(|w| format!("mode {} → {}", w[0], w[1])).collect();
+    let seen: Vec<&String> = o.events.iter().map(|(_, e)| e).filter(|e| e.starts_with("mode ")).collect();
+    assert_eq!(seen, transitions.iter().collect::<Vec<_>>(), "the modes in order: {:?}", o.events);
+    assert!(!o.events.iter().any(|(_, e)| e.starts_with("KILLED")), "{:?}", o.events);
+    assert_eq!(o.pil.as_ref().unwrap().start_mode, "homing");
+}
+
+#[test]
+fn a_scenario_and_a_firmware_that_start_differently_are_refused_with_the_reason() {
+    let Some(startup) = elf("startup") else { return };
+    let s = setup("balance-5deg.toml").with_firmware(&startup).unwrap();
+    let e = sim::run(&s, &mut []).unwrap_err();
+    assert!(e.contains("starts in RUNNING") && e.contains("start-running"), "{e}");
+}
+
+#[test]
+fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
+    let (Some(wrong), Some(startup)) = (elf("wrong-sign"), elf("startup")) else { return };
+    let dir = std::env::temp_dir().join(format!("twin-pil-suite-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["balance-5deg.toml", "kill-angle.toml"] {
+        std::fs::copy(repo().join("scenarios").join(f), dir.join(f)).unwrap();
+    }
+    let fw = [FirmwareElf { path: wrong, starts_running: true }, FirmwareElf { path: startup, starts_running: false }];
+    let entries = run_suite(&dir, &Rig::seed(), None, None, Some(2), &fw).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let by_name = |n: &str| entries.iter().find(|e| e.name == n).unwrap();
+    match &by_name("balance-5deg").result {
+        Verdict::Ran(o) => {
+            assert!(!o.pass);
+            assert_eq!(o.metrics.kill_reason.as_deref(), Some("angle"));
+        }
+        _ => panic!("balance-5deg must run on the wrong-sign firmware"),
+    }
+    match &by_name("kill-angle").result {
+        Verdict::Skipped(why) => assert!(why.contains("own gains"), "{why}"),
+        _ => panic!("kill-angle sets K = 0: no firmware has those gains"),
+    }
+}
