@@ -197,8 +197,13 @@ pub struct Supervisor {
     mode: Mode,
     zeros: Zeros,
     still_phase: StillPhase,
-    /// Ring of the latest θ samples; `still_next` < MAX_STILL_SAMPLES always.
-    still_samples: [f32; MAX_STILL_SAMPLES],
+    /// Ring of the latest pendulum counts sampled (θ's zero does not move
+    /// while they are taken); `still_next` < MAX_STILL_SAMPLES always.
+    /// Counts, not θ: the band check is then integer compares, which the
+    /// AVR does in a few cycles where a soft-float compare takes ~100 — with
+    /// f32 the check took the step to 8154 cycles, past the 8000-cycle
+    /// latency budget (measured in processor-in-the-loop, docs/pil.md).
+    still_samples: [i32; MAX_STILL_SAMPLES],
     still_next: usize,
     still_count: usize,
     /// Time of the latest stillness sample, or the start of the jog phase.
@@ -225,7 +230,7 @@ impl Supervisor {
             mode,
             zeros,
             still_phase: StillPhase::Sampling,
-            still_samples: [0.0; MAX_STILL_SAMPLES],
+            still_samples: [0; MAX_STILL_SAMPLES],
             still_next: 0,
             still_count: 0,
             phase_time_us: 0,
@@ -268,7 +273,7 @@ impl Supervisor {
                 self.mode = Mode::Killed(reason);
                 event = Some(Event::Killed { from, reason });
             } else {
-                zeros_changed = self.advance(inputs, positions, now_us, config);
+                zeros_changed = self.advance(inputs, positions, now_us, config, derived);
                 if self.mode != from {
                     event = Some(Event::Transition { from, to: self.mode });
                 }
@@ -298,7 +303,7 @@ impl Supervisor {
     /// The start-up transitions; returns whether the zeros moved. Every
     /// position it judges is taken with the zeros as they were on entry,
     /// i.e. `positions`.
-    fn advance(&mut self, inputs: &BoardInputs, positions: Positions, now_us: u32, config: &ControllerConfig) -> bool {
+    fn advance(&mut self, inputs: &BoardInputs, positions: Positions, now_us: u32, config: &ControllerConfig, derived: &DerivedConstants) -> bool {
         match self.mode {
             Mode::Homing => {
                 if inputs.limit_switch_pressed {
@@ -320,11 +325,11 @@ impl Supervisor {
             Mode::Centring => {
                 if positions.x_m <= 0.0 {
                     self.mode = Mode::WaitingStill;
-                    self.start_still_sampling(positions.theta_rad, now_us);
+                    self.start_still_sampling(inputs.pendulum_counts, now_us);
                 }
                 false
             }
-            Mode::WaitingStill => self.advance_still(inputs, positions.theta_rad, now_us, config),
+            Mode::WaitingStill => self.advance_still(inputs, now_us, config, derived.theta_rad_per_count),
             Mode::WaitingLift => {
                 let theta_from_hanging = positions.theta_rad;
                 let lift_rad = core::f32::consts::PI - config.lift_window_rad;
@@ -344,18 +349,18 @@ impl Supervisor {
         }
     }
 
-    fn start_still_sampling(&mut self, theta_rad: f32, now_us: u32) {
+    fn start_still_sampling(&mut self, pendulum_counts: i32, now_us: u32) {
         self.still_phase = StillPhase::Sampling;
         self.still_next = 0;
         self.still_count = 0;
-        self.push_still_sample(theta_rad);
+        self.push_still_sample(pendulum_counts);
         self.phase_time_us = now_us;
     }
 
-    fn push_still_sample(&mut self, theta_rad: f32) {
+    fn push_still_sample(&mut self, pendulum_counts: i32) {
         // `% MAX` keeps the index provably in bounds.
         let slot = self.still_next % MAX_STILL_SAMPLES;
-        self.still_samples[slot] = theta_rad;
+        self.still_samples[slot] = pendulum_counts;
         self.still_next = (slot + 1) % MAX_STILL_SAMPLES;
         if self.still_count < MAX_STILL_SAMPLES {
             self.still_count += 1;
@@ -369,37 +374,38 @@ impl Supervisor {
     }
 
     /// Whether the latest `required` samples span no more than the band.
-    fn is_still(&self, config: &ControllerConfig) -> bool {
+    fn is_still(&self, config: &ControllerConfig, rad_per_count: f32) -> bool {
         let required = Self::still_samples_required(config);
         if self.still_count < required {
             return false;
         }
-        let mut lowest = f32::INFINITY;
-        let mut highest = f32::NEG_INFINITY;
+        let mut lowest = i32::MAX;
+        let mut highest = i32::MIN;
         // Walk back from the newest sample; indices stay in bounds by `%`.
         for age in 1..=required {
             let slot = (self.still_next + MAX_STILL_SAMPLES - age) % MAX_STILL_SAMPLES;
-            let theta = self.still_samples[slot];
-            if theta < lowest {
-                lowest = theta;
+            let counts = self.still_samples[slot];
+            if counts < lowest {
+                lowest = counts;
             }
-            if theta > highest {
-                highest = theta;
+            if counts > highest {
+                highest = counts;
             }
         }
-        highest - lowest <= config.still_band_rad
+        // The span in counts (≤ a few thousand) is exact in f32.
+        (highest.wrapping_sub(lowest) as f32) * rad_per_count <= config.still_band_rad
     }
 
-    fn advance_still(&mut self, inputs: &BoardInputs, theta_rad: f32, now_us: u32, config: &ControllerConfig) -> bool {
+    fn advance_still(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig, rad_per_count: f32) -> bool {
         let elapsed_us = now_us.wrapping_sub(self.phase_time_us);
         match self.still_phase {
             StillPhase::Sampling => {
                 if elapsed_us < config.still_sample_period_us {
                     return false;
                 }
-                self.push_still_sample(theta_rad);
+                self.push_still_sample(inputs.pendulum_counts);
                 self.phase_time_us = now_us;
-                if self.is_still(config) {
+                if self.is_still(config, rad_per_count) {
                     // Hanging still: this is θ = 0 (hanging) until the lift.
                     self.zeros.pendulum_zero_counts = zero_here(inputs.pendulum_counts);
                     self.still_phase = StillPhase::JogNegative;

@@ -177,7 +177,7 @@ pub fn print_agreement(a: &crate::pil::Agreement) {
     let c = &a.catch;
     let w = &a.whole;
     println!(
-        "  PIL vs {}: first {:.1} s max |Δθ| {:.5} rad, max |Δx| {:.5} m, max |Δduty| {} (tolerance {} rad, {} m: {}); whole run max |Δθ| {:.5} rad, max |Δx| {:.4} m",
+        "  PIL vs {}: first {:.1} s max |Δθ| {:.5} rad, max |Δx| {:.5} m, max |Δduty| {} (tolerance {:.4} rad, {:.3} m: {}); whole run max |Δθ| {:.5} rad, max |Δx| {:.4} m",
         a.reference, c.to_s, c.max_abs_dtheta_rad, c.max_abs_dx_m, c.max_abs_dduty, a.tolerance_theta_rad, a.tolerance_x_m,
         if a.within_tolerance { "agree" } else { "DISAGREE" }, w.max_abs_dtheta_rad, w.max_abs_dx_m
     );

@@ -495,6 +495,7 @@ impl FirmwareBoard {
             rep.step_cycles_running_max = rep.step_cycles_running_max.max(sc);
             rep.step_cycles_running_mean = self.running_sum / self.running_n as f64;
         }
+        if std::env::var_os("DBG2").is_some() && sc > 5500 { eprintln!("DBG2 seq {} mode {:?} step {}", r.seq, r.mode, sc); }
         if rep.deadline_cycles > 0 && sc as u64 > rep.deadline_cycles {
             rep.missed_deadlines += 1;
         }
@@ -615,7 +616,6 @@ impl FirmwareBoard {
             let err = high.abs_diff(expected);
             self.report.pwm_periods_checked += 1;
             if err > 1 {
-                if std::env::var_os("DBG").is_some() { eprintln!("DBG off b {b} duty {duty} high {high} expected {expected}"); }
                 self.report.pwm_periods_off += 1;
             }
             self.report.pwm_high_error_max_cycles = self.report.pwm_high_error_max_cycles.max(err);

@@ -90,7 +90,11 @@ fn the_start_up_sequence_runs_on_the_firmware_as_flashed() {
     let seen: Vec<&String> = o.events.iter().map(|(_, e)| e).filter(|e| e.starts_with("mode ")).collect();
     assert_eq!(seen, transitions.iter().collect::<Vec<_>>(), "the modes in order: {:?}", o.events);
     assert!(!o.events.iter().any(|(_, e)| e.starts_with("KILLED")), "{:?}", o.events);
-    assert_eq!(o.pil.as_ref().unwrap().start_mode, "homing");
+    let p = o.pil.as_ref().unwrap();
+    assert_eq!(p.start_mode, "homing");
+    // Every mode's step, the stillness check's included, within the latency budget.
+    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_max, p.deadline_cycles);
+    assert_eq!(p.pwm_periods_off, 0, "worst {} cycles", p.pwm_high_error_max_cycles);
 }
 
 #[test]
