@@ -495,7 +495,6 @@ impl FirmwareBoard {
             rep.step_cycles_running_max = rep.step_cycles_running_max.max(sc);
             rep.step_cycles_running_mean = self.running_sum / self.running_n as f64;
         }
-        if std::env::var_os("DBG2").is_some() && sc > 5500 { eprintln!("DBG2 seq {} mode {:?} step {}", r.seq, r.mode, sc); }
         if rep.deadline_cycles > 0 && sc as u64 > rep.deadline_cycles {
             rep.missed_deadlines += 1;
         }
