@@ -158,9 +158,9 @@ pub fn print_pil(p: &crate::pil::PilReport) {
         p.step_cycles_running_mean, p.step_cycles_running_max, p.step_cycles_max, p.deadline_cycles, p.missed_deadlines
     );
     println!(
-        "  sample jitter max {} µs; encoder IRQ latency INT0 max {} (mean {:.1}), INT1 max {} (mean {:.1}) cycles; {} of {} input edges missed",
+        "  sample jitter max {} µs; encoder IRQ latency INT0 max {} (mean {:.1}), INT1 max {} (mean {:.1}) cycles; {} of {} input edges missed (cart {}, pendulum {})",
         p.sample_jitter_max_us, p.int0_latency_max_cycles, p.int0_latency_mean_cycles, p.int1_latency_max_cycles, p.int1_latency_mean_cycles,
-        p.missed_encoder_edges, p.input_edges
+        p.missed_encoder_edges, p.input_edges, p.missed_cart_edges, p.missed_pendulum_edges
     );
     println!(
         "  telemetry: {} records, {} damaged lines, {} missing, firmware dropped {}; PWM: {} pulses, {} of {} periods' high time off the recorded duty by > 1 cycle (worst {} cycles)",

@@ -146,6 +146,9 @@ pub struct PilReport {
     pub int1_latency_max_cycles: u64,
     pub int1_latency_mean_cycles: f64,
     pub missed_encoder_edges: u64,
+    /// Of those, on the cart (INT0) and the pendulum (INT1).
+    pub missed_cart_edges: u64,
+    pub missed_pendulum_edges: u64,
     pub input_edges: u64,
     /// The PWM pin's high time in each period against the duty the record
     /// of that period's step commanded (compare value + 1 cycles, the
@@ -224,6 +227,8 @@ pub struct FirmwareBoard {
     pwm_phase_cycles: u64,
     pwm_period_cycles: u64,
     last_t_us_prev: Option<u32>,
+    /// The pins' position at the end of the last step (x, θ), as predicted.
+    carried: Option<(f64, f64)>,
     edges: Vec<PinEdge>,
     changes: Vec<PinChange>,
     uart: Vec<u8>,
@@ -296,6 +301,7 @@ impl FirmwareBoard {
             pwm_phase_cycles: 0,
             pwm_period_cycles: 0,
             last_t_us_prev: None,
+            carried: None,
             edges: Vec::new(),
             changes: Vec::new(),
             uart: Vec::new(),
@@ -513,15 +519,30 @@ impl FirmwareBoard {
         let c_start = self.c0 + ns_to_cycles(t0_ns);
         let c_end = self.c0 + ns_to_cycles(t1_ns);
         self.edges.clear();
+        // The pins follow one continuous motion: the previous step's
+        // prediction of this instant and the state the plant reached differ
+        // slightly (the force changed within the step), and that offset is
+        // blended out over this step. A jump instead would make an angle that
+        // sits on a count boundary cross it and back within a microsecond —
+        // two edges inside one interrupt's latency, a count the firmware loses
+        // that no real encoder would have produced.
+        let span_s = (t1_ns - t0_ns) as f64 * 1e-9;
+        let start = predict(0.0);
+        let (dx, dth) = self.carried.map_or((0.0, 0.0), |(x, th)| (x - start.x_m, th - start.theta_rad));
         let mut c = c_start;
         let mut k = 0u64;
         while c < c_end {
             let lead = cycles_to_ns(c - c_start) as f64 * 1e-9;
-            let s = predict(lead);
+            let mut s = predict(lead);
+            let w = if span_s > 0.0 { 1.0 - lead / span_s } else { 0.0 };
+            s.x_m += dx * w;
+            s.theta_rad += dth * w;
             self.drive_edges(&s, c, k);
             c += DRIVE_STEP_CYCLES;
             k += 1;
         }
+        let end = predict(span_s);
+        self.carried = Some((end.x_m, end.theta_rad));
         let edges = std::mem::take(&mut self.edges);
         self.run_avr(c_end, &edges)?;
         self.edges = edges;
@@ -628,9 +649,11 @@ impl FirmwareBoard {
             if l.pin == pins::CART_A {
                 self.report.int0_latency_max_cycles = l.max_cycles;
                 self.report.int0_latency_mean_cycles = l.mean_cycles;
+                self.report.missed_cart_edges = l.missed;
             } else if l.pin == pins::PENDULUM_A {
                 self.report.int1_latency_max_cycles = l.max_cycles;
                 self.report.int1_latency_mean_cycles = l.mean_cycles;
+                self.report.missed_pendulum_edges = l.missed;
             }
             self.report.missed_encoder_edges += l.missed;
         }

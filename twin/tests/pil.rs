@@ -58,6 +58,8 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
     // The pin carries, period by period, the duty each record reports.
     assert!(p.pwm_periods_checked >= 4900, "{}", p.pwm_periods_checked);
     assert_eq!(p.pwm_periods_off, 0, "worst {} cycles", p.pwm_high_error_max_cycles);
+    // The pins follow a continuous motion: no edge pair inside one ISR latency.
+    assert_eq!(p.missed_encoder_edges, 0, "cart {}, pendulum {}", p.missed_cart_edges, p.missed_pendulum_edges);
     // Sample instants: the compare-B tick, a few cycles of ISR and loop wake-up.
     assert!(p.sample_jitter_max_us <= 20, "{}", p.sample_jitter_max_us);
     let (_, sil_trace) = run_traced(&RunSetup { pwm_pulses: true, ..sil.clone() });
@@ -65,8 +67,8 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
     assert!(a.within_tolerance, "{a:?}");
     // The limit cycle afterwards is the same size in both (its phase is not).
     let (pm, sm) = (&a.pil_after_catch, &a.sil_after_catch);
-    assert!((pm.rms_x_m / sm.rms_x_m - 1.0).abs() < 0.25, "{pm:?} vs {sm:?}");
-    assert!((pm.rms_theta_rad / sm.rms_theta_rad - 1.0).abs() < 0.25, "{pm:?} vs {sm:?}");
+    assert!((pm.rms_x_m / sm.rms_x_m - 1.0).abs() < 0.15, "{pm:?} vs {sm:?}");
+    assert!((pm.rms_theta_rad / sm.rms_theta_rad - 1.0).abs() < 0.15, "{pm:?} vs {sm:?}");
 }
 
 #[test]
