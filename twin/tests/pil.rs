@@ -131,3 +131,53 @@ fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
         _ => panic!("kill-angle sets K = 0: no firmware has those gains"),
     }
 }
+
+fn twin(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_twin")).args(args).current_dir(repo()).output().unwrap()
+}
+
+fn without_wall_time(json: &str) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
+    v.as_object_mut().unwrap().remove("wall_time_s");
+    v
+}
+
+#[test]
+fn validation_on_the_firmware_is_deterministic_whatever_the_threads_and_checks_its_gains() {
+    let (Some(balance), Some(wrong)) = (elf("balance"), elf("wrong-sign")) else { return };
+    let dir = std::env::temp_dir().join(format!("twin-pil-validate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut reports = Vec::new();
+    for jobs in ["1", "2"] {
+        let json = dir.join(format!("v{jobs}.json"));
+        let out = dir.join(format!("out{jobs}"));
+        let o = twin(&[
+            "validate", "--runs", "4", "--seed", "7", "--jobs", jobs, "--firmware", balance.to_str().unwrap(),
+            "--json", json.to_str().unwrap(), "--out", out.to_str().unwrap(),
+        ]);
+        assert!(o.status.code() == Some(0) || o.status.code() == Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(&json).unwrap();
+        let v = without_wall_time(&text);
+        assert_eq!(v["firmware"].as_str(), balance.to_str());
+        assert_eq!(v["records"].as_array().unwrap().len(), 4);
+        reports.push(v);
+    }
+    assert_eq!(reports[0], reports[1], "the same campaign on 1 and 2 threads");
+    // The wrong-sign ELF does not carry the rig's gains: refused, with both hashes.
+    let o = twin(&["validate", "--runs", "2", "--firmware", wrong.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("are not the K under validation") && err.contains("FIRMWARE_GAINS"), "{err}");
+    // With the gains it was built with, it runs — and the campaign says not safe.
+    let gains = repo().join("firmware-avr/target/pil/wrong-sign-gains.toml");
+    let json = dir.join("wrong.json");
+    let o = twin(&[
+        "validate", "--runs", "2", "--firmware", wrong.to_str().unwrap(), "--gains", gains.to_str().unwrap(),
+        "--json", json.to_str().unwrap(), "--out", dir.join("out-wrong").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
+    let v = without_wall_time(&std::fs::read_to_string(&json).unwrap());
+    assert_eq!(v["safe_to_flash"], serde_json::Value::Bool(false));
+    assert_eq!(v["kill_reasons"]["angle"], serde_json::json!(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
