@@ -1,0 +1,125 @@
+//! `replay capture` against the firmware as flashed, running in simavr: its
+//! UART bytes go, as the simulator produces them, into one side of a
+//! pseudo-terminal pair and the capture reads the other (feature `pil`,
+//! needs libsimavr-dev and firmware-avr/build-pil.sh's startup.elf).
+#![cfg(feature = "pil")]
+
+use std::io::Write;
+use std::os::fd::FromRawFd;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use avrsim::{Avr, Pin};
+use serial_log::stream::{LineSplitter, RawLine};
+use serial_log::{Line, parse_line};
+
+fn startup_elf() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-avr/target/pil/startup.elf");
+    if p.is_file() {
+        return Some(p);
+    }
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("CI=true but {} is missing: run firmware-avr/build-pil.sh first", p.display());
+    }
+    eprintln!("SKIPPED capture_from_the_firmware_in_simavr: {} not built (firmware-avr/build-pil.sh)", p.display());
+    None
+}
+
+/// (master, slave path), the slave in raw mode and kept open here.
+fn open_pty() -> Option<(std::fs::File, String)> {
+    let (mut master, mut slave): (libc::c_int, libc::c_int) = (-1, -1);
+    // SAFETY: openpty fills the two descriptors; the other pointers may be null.
+    if unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null()) } != 0 {
+        return None;
+    }
+    let mut name = [0 as libc::c_char; 128];
+    // SAFETY: a 128-byte buffer and its length.
+    if unsafe { libc::ttyname_r(slave, name.as_mut_ptr(), name.len()) } != 0 {
+        return None;
+    }
+    // SAFETY: ttyname_r wrote a NUL-terminated string.
+    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }.to_string_lossy().into_owned();
+    // SAFETY: slave is valid; raw mode keeps the line discipline off the bytes.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        libc::tcgetattr(slave, &mut t);
+        libc::cfmakeraw(&mut t);
+        libc::tcsetattr(slave, libc::TCSANOW, &t);
+    }
+    // SAFETY: master is a valid descriptor, owned from here on.
+    Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
+}
+
+#[test]
+fn capture_from_the_firmware_in_simavr_keeps_every_byte_it_sent() {
+    let Some(elf) = startup_elf() else { return };
+    let Some((mut master, slave)) = open_pty() else {
+        eprintln!("SKIPPED capture_from_the_firmware_in_simavr: openpty is not available here");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("replay-capture-simavr-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("fw.log");
+    let child = Command::new(env!("CARGO_BIN_EXE_replay"))
+        .args(["capture", "--port", &slave, "--baud", "1000000", "--out"])
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("replay capture starts");
+    std::thread::sleep(Duration::from_millis(500));
+
+    // One simulated second of the firmware as flashed, the limit switch open:
+    // it sends its header and homes (a record every 2 ms).
+    let mut avr = Avr::load(&elf, "atmega328p", 16_000_000).unwrap();
+    avr.set_input(Pin::new('D', 6), false).unwrap();
+    let mut sent = Vec::new();
+    let mut chunk = Vec::new();
+    while avr.cycle() < 16_000_000 {
+        let to = avr.cycle() + 160_000;
+        avr.run_until(to, &[]);
+        chunk.clear();
+        avr.drain_uart(&mut chunk);
+        master.write_all(&chunk).unwrap();
+        sent.extend_from_slice(&chunk);
+    }
+    master.flush().unwrap();
+
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let len = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+        if len == sent.len() as u64 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "after 10 s the file has {len} of {} bytes", sent.len());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // SAFETY: a valid child pid; SIGINT is Ctrl-C.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "exit {:?}: {stderr}", o.status);
+    let captured = std::fs::read(&out).unwrap();
+    assert_eq!(captured, sent, "the file holds the firmware's bytes unchanged");
+
+    // What was captured is a clean log: one header, a record per period.
+    let (mut headers, mut records, mut damaged) = (0, 0, 0);
+    let mut splitter = LineSplitter::new();
+    splitter.push(&captured, |_, raw| match raw {
+        RawLine::Complete(l) => match parse_line(l) {
+            Ok(Line::Header(h)) => {
+                assert_eq!(h.start_mode, controllers::Mode::Homing);
+                headers += 1;
+            }
+            Ok(Line::Record(_)) => records += 1,
+            Ok(Line::Event(_)) => {}
+            Err(_) => damaged += 1,
+        },
+        _ => damaged += 1,
+    });
+    assert_eq!((headers, damaged), (1, 0));
+    assert!((495..=500).contains(&records), "a record every 2 ms for ≈1 s: {records}");
+    assert!(stderr.contains(&format!("{records} records")), "{stderr}");
+    assert!(stderr.contains("checksum errors 0"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
