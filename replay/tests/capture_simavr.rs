@@ -117,6 +117,7 @@ fn capture_from_the_firmware_in_simavr_keeps_every_byte_it_sent() {
         },
         _ => damaged += 1,
     });
+    eprintln!("captured {} bytes: {headers} header, {records} records, {damaged} damaged", captured.len());
     assert_eq!((headers, damaged), (1, 0));
     assert!((495..=500).contains(&records), "a record every 2 ms for ≈1 s: {records}");
     assert!(stderr.contains(&format!("{records} records")), "{stderr}");
