@@ -229,6 +229,13 @@ pub struct FirmwareBoard {
     last_t_us_prev: Option<u32>,
     /// The pins' position at the end of the last step (x, θ), as predicted.
     carried: Option<(f64, f64)>,
+    /// Every UART byte since reset goes here too (`--uart-log`).
+    uart_log: Option<(std::path::PathBuf, std::io::BufWriter<std::fs::File>)>,
+    /// Every UART byte since reset, until a log file takes them over.
+    uart_since_reset: Vec<u8>,
+    /// The smallest (cycle a record was parsed at − its t_us in cycles): the
+    /// timer started at or before it (see [`FirmwareBoard::timer_start_cycle`]).
+    t0_bound: Option<i128>,
     edges: Vec<PinEdge>,
     changes: Vec<PinChange>,
     uart: Vec<u8>,
@@ -302,6 +309,9 @@ impl FirmwareBoard {
             pwm_period_cycles: 0,
             last_t_us_prev: None,
             carried: None,
+            uart_log: None,
+            uart_since_reset: Vec::new(),
+            t0_bound: None,
             edges: Vec::new(),
             changes: Vec::new(),
             uart: Vec::new(),
@@ -410,6 +420,43 @@ impl FirmwareBoard {
         Ok(board)
     }
 
+    /// Also write the firmware's UART output, from its reset on, to `path`.
+    pub fn log_uart_to(&mut self, path: &Path) -> Result<(), String> {
+        let f = std::fs::File::create(path).map_err(|e| format!("{}: cannot create the UART log: {e}", path.display()))?;
+        let mut w = std::io::BufWriter::new(f);
+        std::io::Write::write_all(&mut w, &self.uart_since_reset).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        self.uart_since_reset = Vec::new();
+        self.uart_log = Some((path.to_path_buf(), w));
+        Ok(())
+    }
+
+    /// A record's sample instant in twin seconds (its t_us is micros() since
+    /// the firmware's timer started; see [`FirmwareBoard::check_pwm`] for how
+    /// the timer's start is placed). Before the placement is known: the
+    /// instant it arrived.
+    pub fn record_time_s(&self, r: &Record) -> f64 {
+        let arrived = cycles_to_ns(self.avr.cycle().saturating_sub(self.c0)) as f64 * 1e-9;
+        let Some(t0) = self.timer_start_cycle() else { return arrived };
+        let t_us = self.t_us_unwrapped as i128 - self.last_t_us_prev.map_or(0, |p| p.wrapping_sub(r.t_us) as i128);
+        let sample = t0 + t_us * (F_CPU_HZ / 1_000_000) as i128;
+        (sample - self.c0 as i128) as f64 / F_CPU_HZ as f64
+    }
+
+    /// The cycle Timer1 started counting (micros() = 0): on the PWM
+    /// timer's grid of periods, and before every record's sample by less
+    /// than that record took to be parsed — the latest grid point at or
+    /// before the smallest (parse cycle − t_us) seen. Exact once a record
+    /// has arrived within a period of its sample (all do: ≈ 1 ms).
+    fn timer_start_cycle(&self) -> Option<i128> {
+        let p = self.pwm_period_cycles as i128;
+        let bound = self.t0_bound?;
+        if p == 0 {
+            return None;
+        }
+        let phase = self.pwm_phase_cycles as i128;
+        Some(phase + (bound - phase).div_euclid(p) * p)
+    }
+
     /// The firmware's header line.
     pub fn header(&self) -> Option<&HeaderLine> {
         self.header.as_ref()
@@ -457,6 +504,16 @@ impl FirmwareBoard {
         self.uart.clear();
         self.avr.drain_uart(&mut self.uart);
         let bytes = std::mem::take(&mut self.uart);
+        match &mut self.uart_log {
+            Some((path, w)) => {
+                if let Err(e) = std::io::Write::write_all(w, &bytes) {
+                    self.report.ended.get_or_insert_with(|| format!("{}: cannot write the UART log: {e}", path.display()));
+                }
+            }
+            // Kept for a log file opened after the boot (only the boot's few kB).
+            None if self.report.boot_cycles == 0 => self.uart_since_reset.extend_from_slice(&bytes),
+            None => {}
+        }
         let mut lines: Vec<Result<Line, ()>> = Vec::new();
         self.splitter.push(&bytes, |_, raw| match raw {
             RawLine::Complete(l) => lines.push(parse_line(l).map_err(|_| ())),
@@ -510,6 +567,8 @@ impl FirmwareBoard {
         };
         self.last_t_us_prev = Some(r.t_us);
         self.record_duties.push((self.t_us_unwrapped, r.duty, self.avr.cycle()));
+        let bound = self.avr.cycle() as i128 - (self.t_us_unwrapped * (F_CPU_HZ as u64 / 1_000_000)) as i128;
+        self.t0_bound = Some(self.t0_bound.map_or(bound, |b| b.min(bound)));
     }
 
     /// Runs the firmware over the physics step [t0_ns, t1_ns), driving the
@@ -600,9 +659,7 @@ impl FirmwareBoard {
             self.pwm_high_intervals.push((rise, end));
         }
         let per_us = F_CPU_HZ as u64 / 1_000_000;
-        let Some(bound) = self.record_duties.iter().map(|&(t, _, parsed)| parsed as i128 - (t * per_us) as i128).min() else { return };
-        let phase = self.pwm_phase_cycles as i128;
-        let t0 = phase + (bound - phase).div_euclid(p as i128) * p as i128;
+        let Some(t0) = self.timer_start_cycle() else { return };
         let full = self.full_duty.max(1) as u64;
         let mut iv = 0usize;
         for &(t_us, duty, _) in &self.record_duties {
@@ -643,8 +700,14 @@ impl FirmwareBoard {
     }
 
     /// Final figures: interrupt latency and simulator speed.
-    pub fn finish(&mut self) -> PilReport {
+    pub fn finish(&mut self) -> Result<PilReport, String> {
         self.check_pwm();
+        if let Some((path, w)) = &mut self.uart_log {
+            std::io::Write::flush(w).map_err(|e| format!("{}: cannot write the UART log: {e}", path.display()))?;
+        }
+        if let Some(e) = self.report.ended.as_ref().filter(|e| e.contains("cannot write the UART log")) {
+            return Err(e.clone());
+        }
         for l in self.avr.irq_latency() {
             if l.pin == pins::CART_A {
                 self.report.int0_latency_max_cycles = l.max_cycles;
@@ -659,7 +722,7 @@ impl FirmwareBoard {
         }
         self.report.avr_cycles = self.avr.cycle();
         self.report.avr_cycles_per_s = if self.avr_wall_s > 0.0 { self.avr.cycle() as f64 / self.avr_wall_s } else { 0.0 };
-        self.report.clone()
+        Ok(self.report.clone())
     }
 }
 

@@ -374,6 +374,26 @@ impl Observer for Recorder {
         }
     }
 
+    /// The firmware's own telemetry (PIL), on its own entities beside the
+    /// twin's signals, at each record's sample time.
+    fn firmware_record(&mut self, t_s: f64, r: &controllers::telemetry::Record) {
+        if self.error.is_some() {
+            return;
+        }
+        self.rec.set_duration_secs(TIMELINE, t_s);
+        for (path, v) in [
+            ("firmware/step_cycles", r.step_cycles as f64),
+            ("firmware/duty", r.duty as f64),
+            ("firmware/cart_counts", r.cart_counts as f64),
+            ("firmware/pendulum_counts", r.pendulum_counts as f64),
+        ] {
+            if let Err(e) = self.rec.log(path, &rerun::Scalars::single(v)) {
+                self.error = Some(err(e));
+                return;
+            }
+        }
+    }
+
     fn event(&mut self, t_s: f64, text: &str) {
         if self.error.is_some() {
             return;

@@ -59,6 +59,9 @@ pub trait Observer {
     fn sample(&mut self, s: &Sample);
     /// A mode transition, kill or disturbance, as text at its time.
     fn event(&mut self, _t_s: f64, _text: &str) {}
+    /// PIL: one of the firmware's own telemetry records, at its sample time
+    /// (twin seconds).
+    fn firmware_record(&mut self, _t_s: f64, _r: &controllers::telemetry::Record) {}
 }
 
 /// Everything a run needs, resolved from a scenario, a rig and the options.
@@ -92,6 +95,9 @@ pub struct RunSetup {
     /// period) instead of its average: the like-for-like reference a PIL
     /// run is compared with.
     pub pwm_pulses: bool,
+    /// PIL: write the firmware's UART bytes, from reset, to this file (a log
+    /// `replay` reads like one captured on the rig).
+    pub uart_log: Option<PathBuf>,
 }
 
 impl RunSetup {
@@ -252,6 +258,7 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
         measured: base_rig.measured_values().map(|(_, v)| v.into_iter().map(|(k, x)| (k.to_string(), x)).collect()).unwrap_or_default(),
         firmware: None,
         pwm_pulses: false,
+        uart_log: None,
     })
 }
 
@@ -367,7 +374,10 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
     let mut path = match (sc.controller.kind, sc.sensors.kind) {
         (kind, _) if setup.firmware.is_some() => {
             let elf = setup.firmware.as_deref().ok_or("no firmware")?;
-            let board = crate::pil::FirmwareBoard::start(elf, rig, &initial, kind == ControllerKind::Lqr)?;
+            let mut board = crate::pil::FirmwareBoard::start(elf, rig, &initial, kind == ControllerKind::Lqr)?;
+            if let Some(p) = &setup.uart_log {
+                board.log_uart_to(p)?;
+            }
             let duty_cap = setup.config.map_or(i16::MAX, |c| c.duty_cap);
             ControlPath::Firmware { board: Box::new(board), duty_cap }
         }
@@ -475,6 +485,10 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
         if let ControlPath::Firmware { board, duty_cap } = &mut path {
             let step = board.advance(t0, t1, |lead| extrapolate(&state, theta_dd, x_dd, lead))?;
             for r in &step.records {
+                let t = board.record_time_s(r);
+                for o in observers.iter_mut() {
+                    o.firmware_record(t, r);
+                }
                 latest.mode = Some(r.mode);
                 latest.readings = (r.cart_counts, r.pendulum_counts, r.limit_switch);
                 latest.kill = match r.mode {
@@ -604,7 +618,7 @@ pub fn run(setup: &RunSetup, observers: &mut [&mut dyn Observer]) -> Result<RunO
     let criteria = evaluate(&sc.criteria, &metrics);
     let pass = criteria.iter().all(|c| c.pass);
     let pil_report = match &mut path {
-        ControlPath::Firmware { board, .. } => Some(board.finish()),
+        ControlPath::Firmware { board, .. } => Some(board.finish()?),
         _ => None,
     };
     Ok(RunOutcome { metrics, criteria, pass, steps: n, wall_time_s, simulated_s: secs(n * dt_ns), events, pil: pil_report })

@@ -72,6 +72,40 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
 }
 
 #[test]
+fn the_uart_log_of_a_pil_run_is_a_clean_firmware_log_from_reset() {
+    let Some(balance) = elf("balance") else { return };
+    let log = std::env::temp_dir().join(format!("twin-pil-uart-{}.log", std::process::id()));
+    let s = RunSetup { uart_log: Some(log.clone()), ..setup("balance-5deg.toml").with_firmware(&balance).unwrap() };
+    let o = sim::run(&s, &mut []).unwrap();
+    let bytes = std::fs::read(&log).unwrap();
+    std::fs::remove_file(&log).ok();
+    let (mut headers, mut records, mut damaged, mut last_seq) = (0, 0u64, 0, None::<u32>);
+    let mut gaps = 0;
+    let mut splitter = serial_log::stream::LineSplitter::new();
+    splitter.push(&bytes, |_, raw| match raw {
+        serial_log::stream::RawLine::Complete(l) => match serial_log::parse_line(l) {
+            Ok(serial_log::Line::Header(_)) => headers += 1,
+            Ok(serial_log::Line::Record(r)) => {
+                if let Some(p) = last_seq
+                    && r.seq != p.wrapping_add(1)
+                {
+                    gaps += 1;
+                }
+                last_seq = Some(r.seq);
+                records += 1;
+            }
+            Ok(_) => {}
+            Err(_) => damaged += 1,
+        },
+        _ => damaged += 1,
+    });
+    assert_eq!((headers, damaged, gaps), (1, 0, 0));
+    // The run's records (from t = 0) plus the boot's (about 75 over 150 ms).
+    let run_records = o.pil.unwrap().records;
+    assert!(records > run_records && records < run_records + 100, "{records} in the log, {run_records} in the run");
+}
+
+#[test]
 fn a_firmware_with_k_of_the_wrong_sign_is_killed_by_the_angle_rule() {
     let Some(wrong) = elf("wrong-sign") else { return };
     let s = setup("balance-5deg.toml").with_firmware(&wrong).unwrap();
@@ -163,6 +197,21 @@ fn validation_on_the_firmware_is_deterministic_whatever_the_threads_and_checks_i
         reports.push(v);
     }
     assert_eq!(reports[0], reports[1], "the same campaign on 1 and 2 threads");
+    // Two shards merged give the single-machine report, the firmware named.
+    let mut shards = Vec::new();
+    for i in ["0", "1"] {
+        let json = dir.join(format!("shard{i}.json"));
+        let o = twin(&[
+            "validate", "--runs", "4", "--seed", "7", "--shard", &format!("{i}/2"), "--firmware", balance.to_str().unwrap(),
+            "--json", json.to_str().unwrap(), "--out", dir.join(format!("outs{i}")).to_str().unwrap(),
+        ]);
+        assert!(o.status.code() == Some(0) || o.status.code() == Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+        shards.push(json.to_str().unwrap().to_string());
+    }
+    let merged = dir.join("merged.json");
+    let o = twin(&["validate", "merge", &shards[0], &shards[1], "--json", merged.to_str().unwrap()]);
+    assert!(o.status.code() == Some(0) || o.status.code() == Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(without_wall_time(&std::fs::read_to_string(&merged).unwrap()), reports[0], "shards merged = one machine");
     // The wrong-sign ELF does not carry the rig's gains: refused, with both hashes.
     let o = twin(&["validate", "--runs", "2", "--firmware", wrong.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));

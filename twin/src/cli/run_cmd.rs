@@ -45,6 +45,10 @@ pub struct RunArgs {
     /// summary shows how closely the two agree.
     #[arg(long, value_name = "ELF")]
     pub firmware: Option<PathBuf>,
+    /// With --firmware: write the firmware's UART output, from its reset,
+    /// to FILE — a log `replay` reads like one captured on the rig.
+    #[arg(long, value_name = "FILE", requires = "firmware")]
+    pub uart_log: Option<PathBuf>,
     /// Print nothing but errors (the exit code tells pass/fail).
     #[arg(long, short)]
     pub quiet: bool,
@@ -61,7 +65,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
     let rig = args.rig.load()?;
     let sil_setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
     let setup = match &args.firmware {
-        Some(elf) => sil_setup.clone().with_firmware(elf)?,
+        Some(elf) => RunSetup { uart_log: args.uart_log.clone(), ..sil_setup.clone().with_firmware(elf)? },
         None => sil_setup.clone(),
     };
     let every = match args.rrd_period {

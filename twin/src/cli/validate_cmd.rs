@@ -426,8 +426,8 @@ fn merge(m: &MergeArgs) -> Result<ExitCode, String> {
     }
     let first = &parts[0];
     for (f, p) in m.files.iter().zip(&parts) {
-        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint {
-            return Err(format!("{}: a shard of another campaign (seed, runs, gains, limits or rig differ from {})", f.display(), m.files[0].display()));
+        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint || p.firmware != first.firmware {
+            return Err(format!("{}: a shard of another campaign (seed, runs, gains, limits, rig or firmware differ from {})", f.display(), m.files[0].display()));
         }
     }
     if first.rig_fingerprint != rig.fingerprint() {
@@ -444,7 +444,8 @@ fn merge(m: &MergeArgs) -> Result<ExitCode, String> {
         return Err(format!("the shards hold {} of the campaign's {} runs: a shard is missing", records.len(), first.runs));
     }
     let wall: f64 = parts.iter().map(|p| p.wall_time_s).sum();
-    let r = validate::report(&rig, first.k, &first.gains_source, first.seed, first.runs, None, first.limits, first.rules, records, wall);
+    let mut r = validate::report(&rig, first.k, &first.gains_source, first.seed, first.runs, None, first.limits, first.rules, records, wall);
+    r.firmware = first.firmware.clone();
     print_report(&r);
     if let Some(p) = &m.json {
         write_json(p, &r)?;
