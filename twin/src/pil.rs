@@ -747,7 +747,7 @@ mod tests {
             let start = 0.0123;
             let mut edges_gen = QuadratureEdges::new(cpr, increases, start, pins::CART_A, pins::CART_B);
             let mut reference = crate::sensors::Encoder::new(start, cpr, increases);
-            let (mut a, mut b) = edges_gen.levels();
+            let mut b = edges_gen.levels().1;
             let mut counts: i32 = 0;
             let mut edges = Vec::new();
             for i in 0..4000 {
@@ -756,8 +756,7 @@ mod tests {
                 edges_gen.follow(angle, i, &mut edges);
                 for e in &edges {
                     if e.pin == pins::CART_A {
-                        a = e.high;
-                        counts = counts.wrapping_add(controllers::encoder::quadrature_x2_step(a, b) as i32);
+                        counts = counts.wrapping_add(controllers::encoder::quadrature_x2_step(e.high, b) as i32);
                     } else {
                         b = e.high;
                     }
