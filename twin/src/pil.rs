@@ -173,10 +173,21 @@ pub struct PilStep {
     pub events: Vec<EventLine>,
 }
 
+/// The ELF in a new ATmega328P at 16 MHz.
+fn load(elf: &Path) -> Result<Avr, String> {
+    Avr::load(elf, "atmega328p", F_CPU_HZ).map_err(|e| match e {
+        avrsim::AvrError::NoSimavr => format!(
+            "--firmware {}: this twin was built without processor-in-the-loop support: install libsimavr-dev and libelf-dev, then `cargo build --release -p twin --features pil` (docs/pil.md)",
+            elf.display()
+        ),
+        e => format!("--firmware: {e}"),
+    })
+}
+
 /// The telemetry header of a firmware ELF: it is booted in simavr until it
 /// has sent its header (at most 50 ms of AVR time), with every input low.
 pub fn read_header(elf: &Path) -> Result<HeaderLine, String> {
-    let mut avr = Avr::load(elf, "atmega328p", F_CPU_HZ).map_err(|e| format!("--firmware: {e}"))?;
+    let mut avr = load(elf)?;
     let mut splitter = LineSplitter::new();
     let mut bytes = Vec::new();
     let mut header = None;
@@ -262,7 +273,7 @@ impl FirmwareBoard {
     /// The plant does not move during the boot; the duties then are ignored.
     pub fn start(elf: &Path, rig: &Rig, initial: &State, expect_running: bool) -> Result<FirmwareBoard, String> {
         let h = rig.hardware.as_ref().ok_or("processor-in-the-loop needs the rig's hardware profile")?;
-        let mut avr = Avr::load(elf, "atmega328p", F_CPU_HZ).map_err(|e| format!("--firmware: {e}"))?;
+        let mut avr = load(elf)?;
         let pulley_radius_m = h.transmission.pulley_radius_m.value;
         let cart_cpr = h.cart_encoder.counts_per_rev.value as u32;
         let pend_cpr = h.pendulum_encoder.counts_per_rev.value as u32;

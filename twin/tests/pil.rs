@@ -149,8 +149,18 @@ fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
     for f in ["balance-5deg.toml", "kill-angle.toml"] {
         std::fs::copy(repo().join("scenarios").join(f), dir.join(f)).unwrap();
     }
-    let fw = [FirmwareElf { path: wrong, starts_running: true }, FirmwareElf { path: startup, starts_running: false }];
+    let fw = [FirmwareElf { path: wrong.clone(), starts_running: true }, FirmwareElf { path: startup.clone(), starts_running: false }];
     let entries = run_suite(&dir, &Rig::seed(), None, None, Some(2), &fw).unwrap();
+    // The CLI's exit codes: a skipped scenario is not a failure; a failed one is.
+    let d = dir.to_str().unwrap();
+    if let Some(balance) = elf("balance") {
+        let o = twin(&["suite", d, "--firmware", balance.to_str().unwrap(), "--firmware", startup.to_str().unwrap()]);
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(0), "{out}");
+        assert!(out.contains("1 passed, 0 failed, 1 skipped"), "{out}");
+    }
+    let o = twin(&["suite", d, "--firmware", wrong.to_str().unwrap(), "--firmware", startup.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));
     std::fs::remove_dir_all(&dir).ok();
     let by_name = |n: &str| entries.iter().find(|e| e.name == n).unwrap();
     match &by_name("balance-5deg").result {

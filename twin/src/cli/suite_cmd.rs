@@ -293,7 +293,7 @@ pub fn run(args: &SuiteArgs) -> Result<ExitCode, String> {
     }
     Ok(if entries.iter().any(|e| matches!(e.result, Verdict::Error(_))) {
         ExitCode::from(2)
-    } else if entries.iter().all(Entry::passed) {
+    } else if !entries.iter().any(Entry::failed) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
