@@ -237,7 +237,6 @@ pub struct FirmwareBoard {
     /// The PWM timer's period start modulo its period, and the period.
     pwm_phase_cycles: u64,
     pwm_period_cycles: u64,
-    last_t_us_prev: Option<u32>,
     /// The pins' position at the end of the last step (x, θ), as predicted.
     carried: Option<(f64, f64)>,
     /// Every UART byte since reset goes here too (`--uart-log`).
@@ -318,7 +317,6 @@ impl FirmwareBoard {
             t_us_unwrapped: 0,
             pwm_phase_cycles: 0,
             pwm_period_cycles: 0,
-            last_t_us_prev: None,
             carried: None,
             uart_log: None,
             uart_since_reset: Vec::new(),
@@ -442,13 +440,13 @@ impl FirmwareBoard {
     }
 
     /// A record's sample instant in twin seconds (its t_us is micros() since
-    /// the firmware's timer started; see [`FirmwareBoard::check_pwm`] for how
-    /// the timer's start is placed). Before the placement is known: the
+    /// the firmware's timer started; [`FirmwareBoard::timer_start_cycle`]
+    /// places that start). `r` is one of the records parsed in the last step. Before the placement is known: the
     /// instant it arrived.
     pub fn record_time_s(&self, r: &Record) -> f64 {
         let arrived = cycles_to_ns(self.avr.cycle().saturating_sub(self.c0)) as f64 * 1e-9;
         let Some(t0) = self.timer_start_cycle() else { return arrived };
-        let t_us = self.t_us_unwrapped as i128 - self.last_t_us_prev.map_or(0, |p| p.wrapping_sub(r.t_us) as i128);
+        let t_us = self.t_us_unwrapped as i128 - self.last_t_us.map_or(0, |p| p.wrapping_sub(r.t_us) as i128);
         let sample = t0 + t_us * (F_CPU_HZ / 1_000_000) as i128;
         (sample - self.c0 as i128) as f64 / F_CPU_HZ as f64
     }
@@ -556,8 +554,8 @@ impl FirmwareBoard {
             rep.missing_records += r.seq.wrapping_sub(s).saturating_sub(1) as u64;
         }
         self.last_seq = Some(r.seq);
-        if let Some(t) = self.last_t_us {
-            let dt = r.t_us.wrapping_sub(t);
+        let dt_us = self.last_t_us.map(|t| r.t_us.wrapping_sub(t));
+        if let Some(dt) = dt_us {
             rep.sample_jitter_max_us = rep.sample_jitter_max_us.max(dt.abs_diff(rep.period_us));
         }
         self.last_t_us = Some(r.t_us);
@@ -572,11 +570,10 @@ impl FirmwareBoard {
         if rep.deadline_cycles > 0 && sc as u64 > rep.deadline_cycles {
             rep.missed_deadlines += 1;
         }
-        self.t_us_unwrapped = match self.last_t_us_prev {
-            Some(p) => self.t_us_unwrapped + r.t_us.wrapping_sub(p) as u64,
+        self.t_us_unwrapped = match dt_us {
+            Some(dt) => self.t_us_unwrapped + dt as u64,
             None => r.t_us as u64,
         };
-        self.last_t_us_prev = Some(r.t_us);
         self.record_duties.push((self.t_us_unwrapped, r.duty, self.avr.cycle()));
         let bound = self.avr.cycle() as i128 - (self.t_us_unwrapped * (F_CPU_HZ as u64 / 1_000_000)) as i128;
         self.t0_bound = Some(self.t0_bound.map_or(bound, |b| b.min(bound)));
