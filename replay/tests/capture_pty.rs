@@ -5,7 +5,6 @@
 //! the capture cleanly with exit code 0.
 
 use std::io::Write;
-use std::os::fd::FromRawFd;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -34,37 +33,8 @@ fn log_bytes(records: u32) -> Vec<u8> {
     out
 }
 
-/// (master fd, slave path).
-fn open_pty() -> Option<(std::fs::File, String)> {
-    let mut master: libc::c_int = -1;
-    let mut slave: libc::c_int = -1;
-    // SAFETY: openpty writes two descriptors into the given ints; the name,
-    // termios and winsize pointers may be null.
-    let rc = unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null()) };
-    if rc != 0 {
-        return None;
-    }
-    let mut name = [0 as libc::c_char; 128];
-    // SAFETY: the buffer is 128 bytes and its length is passed.
-    let rc = unsafe { libc::ttyname_r(slave, name.as_mut_ptr(), name.len()) };
-    if rc != 0 {
-        return None;
-    }
-    // SAFETY: ttyname_r wrote a NUL-terminated string into name.
-    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }.to_string_lossy().into_owned();
-    // Keep the slave open in this process too, so the master never sees a
-    // hang-up between the capture's open and close; the raw mode keeps the
-    // line discipline from rewriting the bytes.
-    // SAFETY: slave is a valid descriptor from openpty.
-    unsafe {
-        let mut t: libc::termios = std::mem::zeroed();
-        libc::tcgetattr(slave, &mut t);
-        libc::cfmakeraw(&mut t);
-        libc::tcsetattr(slave, libc::TCSANOW, &t);
-    }
-    // SAFETY: master is a valid descriptor we now own.
-    Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
-}
+mod common;
+use common::open_pty;
 
 #[test]
 fn capture_from_a_pty_writes_every_byte_and_stops_on_sigint() {

@@ -5,7 +5,6 @@
 #![cfg(feature = "pil")]
 
 use std::io::Write;
-use std::os::fd::FromRawFd;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -26,30 +25,8 @@ fn startup_elf() -> Option<PathBuf> {
     None
 }
 
-/// (master, slave path), the slave in raw mode and kept open here.
-fn open_pty() -> Option<(std::fs::File, String)> {
-    let (mut master, mut slave): (libc::c_int, libc::c_int) = (-1, -1);
-    // SAFETY: openpty fills the two descriptors; the other pointers may be null.
-    if unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null()) } != 0 {
-        return None;
-    }
-    let mut name = [0 as libc::c_char; 128];
-    // SAFETY: a 128-byte buffer and its length.
-    if unsafe { libc::ttyname_r(slave, name.as_mut_ptr(), name.len()) } != 0 {
-        return None;
-    }
-    // SAFETY: ttyname_r wrote a NUL-terminated string.
-    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }.to_string_lossy().into_owned();
-    // SAFETY: slave is valid; raw mode keeps the line discipline off the bytes.
-    unsafe {
-        let mut t: libc::termios = std::mem::zeroed();
-        libc::tcgetattr(slave, &mut t);
-        libc::cfmakeraw(&mut t);
-        libc::tcsetattr(slave, libc::TCSANOW, &t);
-    }
-    // SAFETY: master is a valid descriptor, owned from here on.
-    Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
-}
+mod common;
+use common::open_pty;
 
 #[test]
 fn capture_from_the_firmware_in_simavr_keeps_every_byte_it_sent() {
