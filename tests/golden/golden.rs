@@ -1,0 +1,147 @@
+//! Golden files: what the twin and replay produced before the Step 9
+//! restructuring, pinned so that every move after it is shown to change
+//! nothing (or changes only what a commit names as a deliberate fix).
+//!
+//! Each golden is one JSON file in `tests/golden/`. A check compares a fresh
+//! result with it: every key the golden holds must be there with the same
+//! value (numbers bit for bit, through serde_json's float round trip); keys
+//! the fresh result adds are allowed, so a report may grow. Timings, which
+//! no run can repeat, are removed before comparing and before writing.
+//!
+//! `GOLDEN_BLESS=1` writes the fresh results instead of comparing: run it
+//! only on a commit whose behaviour is the reference, and commit the files.
+//!
+//! Included by path from the twin's and replay's test folders (each needs
+//! its own binary through `CARGO_BIN_EXE_*`).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+/// Keys whose values are wall-clock measurements.
+pub const VOLATILE: [&str; 4] = ["wall_time_s", "real_time_factor", "avr_cycles_per_s", "wall_s"];
+
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("a crate folder sits in the repository root").to_path_buf()
+}
+
+/// 64-bit FNV-1a of a file's bytes, as hex: a trajectory written with
+/// shortest round-trip floats changes its hash when any bit of any value does.
+pub fn fnv64(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// `value` without the [`VOLATILE`] keys, at any depth.
+pub fn strip(value: &Value) -> Value {
+    match value {
+        Value::Object(m) => Value::Object(m.iter().filter(|(k, _)| !VOLATILE.contains(&k.as_str())).map(|(k, v)| (k.clone(), strip(v))).collect()),
+        Value::Array(a) => Value::Array(a.iter().map(strip).collect()),
+        v => v.clone(),
+    }
+}
+
+/// Where `fresh` differs from `golden`: paths and both values (at most 30).
+fn differences(golden: &Value, fresh: &Value, path: &str, out: &mut Vec<String>) {
+    if out.len() >= 30 {
+        return;
+    }
+    match (golden, fresh) {
+        (Value::Object(g), Value::Object(f)) => {
+            for (k, gv) in g {
+                match f.get(k) {
+                    Some(fv) => differences(gv, fv, &format!("{path}.{k}"), out),
+                    None => out.push(format!("{path}.{k}: missing (golden {gv})")),
+                }
+            }
+        }
+        (Value::Array(g), Value::Array(f)) if g.len() == f.len() => {
+            for (i, (gv, fv)) in g.iter().zip(f).enumerate() {
+                differences(gv, fv, &format!("{path}[{i}]"), out);
+            }
+        }
+        (g, f) if g == f => {}
+        (g, f) => out.push(format!("{path}: golden {g}, now {f}")),
+    }
+}
+
+pub fn blessing() -> bool {
+    std::env::var_os("GOLDEN_BLESS").is_some_and(|v| v == "1")
+}
+
+/// Compares `fresh` (volatile keys removed) with `tests/golden/NAME.json`,
+/// or writes it there under `GOLDEN_BLESS=1`.
+pub fn check(name: &str, fresh: &Value) {
+    let fresh = strip(fresh);
+    let path = repo().join("tests/golden").join(format!("{name}.json"));
+    if blessing() {
+        let text = serde_json::to_string_pretty(&fresh).expect("JSON") + "\n";
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        eprintln!("golden {name}: written to {}", path.display());
+        return;
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e} (GOLDEN_BLESS=1 writes it)", path.display()));
+    let golden: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut diffs = Vec::new();
+    differences(&golden, &fresh, name, &mut diffs);
+    assert!(diffs.is_empty(), "{name} differs from {}:\n  {}", path.display(), diffs.join("\n  "));
+}
+
+/// A scratch folder under target/ for one golden test.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = repo().join("target/golden-scratch").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch folder");
+    d
+}
+
+/// Runs `exe` with `args` from the repository root; (exit code, stdout, stderr).
+pub fn run(exe: &str, args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(exe).current_dir(repo()).args(args).output().unwrap_or_else(|e| panic!("{exe}: {e}"));
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// A JSON file's value.
+pub fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A file's size and FNV-1a hash as a JSON object.
+pub fn file_digest(path: &Path) -> Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::json!({ "bytes": bytes.len(), "fnv1a64": fnv64(&bytes) })
+}
+
+/// `../shared` beside the repository; `None` (with a visible line) when it
+/// is not there, a failure under CI.
+pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
+    let d = repo().parent()?.join("shared");
+    if d.is_dir() {
+        return Some(d);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{test}: ../shared is required under CI but is missing");
+    }
+    eprintln!("SKIPPED {test}: ../shared (the rig's shared data) is not beside this clone");
+    None
+}
+
+/// A PIL firmware ELF from firmware-avr/build-pil.sh (relative to the
+/// repository); `None` with a visible line when not built, a failure under CI.
+pub fn pil_elf_or_skip(name: &str) -> Option<String> {
+    let rel = format!("firmware-avr/target/pil/{name}.elf");
+    if repo().join(&rel).is_file() {
+        return Some(rel);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI is set but {rel} is missing: run firmware-avr/build-pil.sh first");
+    }
+    eprintln!("SKIPPED: {rel} not built (firmware-avr/build-pil.sh)");
+    None
+}
