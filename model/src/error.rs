@@ -42,6 +42,9 @@ pub enum ModelError {
     Profile { file: PathBuf, pos: Option<TextPos>, key: String, message: String },
     /// The URDF and the hardware profile disagree.
     Inconsistent { file: PathBuf, message: String },
+    /// A parameter set in code (an override, a sample, a measured value)
+    /// is unknown or breaks its rule.
+    Param { key: String, message: String },
 }
 
 impl fmt::Display for ModelError {
@@ -69,6 +72,7 @@ impl fmt::Display for ModelError {
                 }
             }
             ModelError::Inconsistent { file, message } => write!(f, "{}: {message}", file.display()),
+            ModelError::Param { message, .. } => write!(f, "{message}"),
         }
     }
 }

@@ -10,8 +10,10 @@ pub mod dynamics;
 pub mod error;
 pub mod geometry;
 pub mod linear;
+pub mod params;
 pub mod profile;
 pub mod rig;
+pub mod toml_place;
 pub mod urdf;
 
 pub use dynamics::{PlantParams, State};

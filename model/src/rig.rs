@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::dynamics::PlantParams;
 use crate::error::ModelError;
+use crate::params::{self, Place};
 use crate::profile::HardwareProfile;
 use crate::urdf::{Mechanics, embedded_path, parse_urdf, read_urdf_file};
 
@@ -119,12 +120,10 @@ impl Rig {
         for (key, v) in &m.values {
             let value = *v.get_ref();
             let Some((nominal, tol)) = self.nominal_and_tol(key) else {
-                let mut known: Vec<&str> = MECHANICAL_KEYS.to_vec();
-                known.extend(h.params().into_iter().map(|(k, _)| k));
-                return Err(fail(key, v.span(), format!("unknown parameter '{key}': expected one of {}", known.join(", "))));
+                return Err(fail(key, v.span(), format!("unknown parameter '{key}': expected one of {}", params::known_keys())));
             };
             if let Err(e) = self.overridden(key, value) {
-                return Err(fail(key, v.span(), e));
+                return Err(fail(key, v.span(), e.to_string()));
             }
             if (value - nominal).abs() > tol * (1.0 + 1e-12) {
                 return Err(fail(key, v.span(), format!(
@@ -134,31 +133,28 @@ impl Rig {
         Ok(())
     }
 
-    /// The profile's value and tolerance of a parameter key (mechanical keys
-    /// from the URDF and `[urdf_tolerances]`).
+    /// The value and tolerance of a parameter key ([`params::PARAMS`]):
+    /// URDF values with their `[urdf_tolerances]`, rig.toml values as
+    /// written. `None` for an unknown key, a bare URDF, or a URDF value the
+    /// URDF does not give (an effort limit of 0).
     pub fn nominal_and_tol(&self, key: &str) -> Option<(f64, f64)> {
+        let def = params::find(key)?;
         let h = self.hardware.as_ref()?;
-        let m = &self.mechanics;
-        let t = &h.urdf_tolerances;
-        Some(match key {
-            "cart_mass_kg" => (m.cart_mass_kg, t.cart_mass_kg.tol),
-            "pendulum_mass_kg" => (m.pendulum_mass_kg, t.pendulum_mass_kg.tol),
-            "com_distance_m" => (m.com_distance_m, t.com_distance_m.tol),
-            "inertia_com_kg_m2" => (m.inertia_com_kg_m2, t.inertia_com_kg_m2.tol),
-            "cart_coulomb_n" => (m.cart_coulomb_n, t.cart_coulomb_n.tol),
-            "cart_viscous_n_s_m" => (m.cart_viscous_n_s_m, t.cart_viscous_n_s_m.tol),
-            "pivot_damping_n_m_s_rad" => (m.pivot_damping_n_m_s_rad, t.pivot_damping_n_m_s_rad.tol),
-            "effort_limit_n" => (m.effort_limit_n?, t.effort_limit_n.tol),
-            "gravity_m_s2" => (h.environment.gravity_m_s2.value, h.environment.gravity_m_s2.tol),
-            _ => h.params().into_iter().find(|(k, _)| *k == key).map(|(_, p)| (p.value, p.tol))?,
-        })
+        match def.place {
+            Place::Urdf { value, tol, .. } => Some((value(&self.mechanics)?, tol(&h.urdf_tolerances).tol)),
+            Place::Gravity => Some((self.gravity_m_s2, h.environment.gravity_m_s2.tol)),
+            Place::Profile { param, .. } => {
+                let p = param(h);
+                Some((p.value, p.tol))
+            }
+        }
     }
 
     /// The rig as its plant was measured: the profile's `[measured]` values
     /// in place of the written ones (checked when the rig was loaded). The
     /// controller is built from `self`; the simulated world from this. A rig
     /// without `[measured]` is returned as it is.
-    pub fn as_measured(&self) -> Result<Rig, String> {
+    pub fn as_measured(&self) -> Result<Rig, ModelError> {
         let Some(m) = self.hardware.as_ref().and_then(|h| h.measured.as_ref()) else { return Ok(self.clone()) };
         let mut rig = self.clone();
         for (key, v) in &m.values {
@@ -176,9 +172,13 @@ impl Rig {
         Some((m.source.as_str(), m.values.iter().map(|(k, v)| (k.as_str(), *v.get_ref())).collect()))
     }
 
-    /// The same rig under another gravity.
+    /// The same rig under another gravity (its profile's value too, so a
+    /// campaign samples around it).
     pub fn with_gravity(mut self, gravity_m_s2: f64) -> Rig {
         self.gravity_m_s2 = gravity_m_s2;
+        if let Some(h) = self.hardware.as_mut() {
+            h.environment.gravity_m_s2.value = gravity_m_s2;
+        }
         self
     }
 
@@ -255,56 +255,27 @@ fn read(path: &Path) -> Result<String, ModelError> {
     std::fs::read_to_string(path).map_err(|e| ModelError::Io { file: path.to_path_buf(), message: e.to_string() })
 }
 
-/// Names of the mechanical values a scenario or a campaign may override;
-/// hardware values go by their rig.toml key (`motor.resistance_ohm`).
-pub const MECHANICAL_KEYS: [&str; 9] = [
-    "cart_mass_kg",
-    "pendulum_mass_kg",
-    "com_distance_m",
-    "inertia_com_kg_m2",
-    "cart_coulomb_n",
-    "cart_viscous_n_s_m",
-    "pivot_damping_n_m_s_rad",
-    "effort_limit_n",
-    "gravity_m_s2",
-];
-
 impl Rig {
-    /// A new rig with `key` set to `value`; the original is untouched. Keys:
-    /// [`MECHANICAL_KEYS`] or any rig.toml parameter key.
-    pub fn overridden(&self, key: &str, value: f64) -> Result<Rig, String> {
+    /// A new rig with `key` ([`params::PARAMS`]) set to `value`; the
+    /// original is untouched. The value must obey the key's rule (a mass
+    /// > 0, a count a whole number ≥ 1, ...).
+    pub fn overridden(&self, key: &str, value: f64) -> Result<Rig, ModelError> {
+        let fail = |message: String| ModelError::Param { key: key.to_string(), message };
+        let Some(def) = params::find(key) else {
+            return Err(fail(format!("override {key}: unknown parameter; expected one of {}", params::known_keys())));
+        };
+        if let Some(expected) = def.rule.expected(value) {
+            return Err(fail(format!("override {key} = {value}: expected {expected}")));
+        }
         let mut r = self.clone();
-        let m = &mut r.mechanics;
-        let check_pos = |v: f64| if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("override {key} = {value}: expected a value > 0")) };
-        let check_nonneg = |v: f64| if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(format!("override {key} = {value}: expected a value ≥ 0")) };
-        match key {
-            "cart_mass_kg" => m.cart_mass_kg = check_pos(value)?,
-            "pendulum_mass_kg" => m.pendulum_mass_kg = check_pos(value)?,
-            "com_distance_m" => m.com_distance_m = check_pos(value)?,
-            "inertia_com_kg_m2" => m.inertia_com_kg_m2 = check_nonneg(value)?,
-            "cart_coulomb_n" => m.cart_coulomb_n = check_nonneg(value)?,
-            "cart_viscous_n_s_m" => m.cart_viscous_n_s_m = check_nonneg(value)?,
-            "pivot_damping_n_m_s_rad" => m.pivot_damping_n_m_s_rad = check_nonneg(value)?,
-            "effort_limit_n" => m.effort_limit_n = Some(check_pos(value)?),
-            "gravity_m_s2" | "environment.gravity_m_s2" => {
-                r.gravity_m_s2 = check_pos(value)?;
-                if let Some(h) = r.hardware.as_mut() {
-                    h.environment.gravity_m_s2.value = r.gravity_m_s2;
-                }
-            }
-            _ => {
+        match def.place {
+            Place::Urdf { set, .. } => set(&mut r.mechanics, value),
+            Place::Gravity => r = r.with_gravity(value),
+            Place::Profile { param_mut, .. } => {
                 let Some(h) = r.hardware.as_mut() else {
-                    return Err(format!("override {key}: this rig has no hardware profile (a bare URDF); expected one of {}", MECHANICAL_KEYS.join(", ")));
+                    return Err(fail(format!("override {key}: this rig has no hardware profile (a bare URDF); expected one of {}", params::urdf_keys())));
                 };
-                let Some(p) = h.param_mut(key) else {
-                    let mut known: Vec<&str> = MECHANICAL_KEYS.to_vec();
-                    known.extend(self.hardware.as_ref().map(|h| h.params().into_iter().map(|(k, _)| k).collect::<Vec<_>>()).unwrap_or_default());
-                    return Err(format!("override {key}: unknown parameter; expected one of {}", known.join(", ")));
-                };
-                if !value.is_finite() {
-                    return Err(format!("override {key} = {value}: expected a finite value"));
-                }
-                p.value = value;
+                param_mut(h).value = value;
             }
         }
         Ok(r)

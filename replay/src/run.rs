@@ -61,7 +61,7 @@ pub fn rig_for(trace: &Trace, rig: &Rig, choice: PendulumChoice) -> Result<(Rig,
         PendulumChoice::Detached => true,
     };
     if detached {
-        Ok((rig.overridden("pendulum_mass_kg", DETACHED_PENDULUM_KG)?, true))
+        Ok((rig.overridden("pendulum_mass_kg", DETACHED_PENDULUM_KG).map_err(|e| e.to_string())?, true))
     } else {
         Ok((rig.clone(), false))
     }
@@ -159,7 +159,7 @@ pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, 
     let latency_s = opts.latency_s.unwrap_or(trace.latency_s);
     // The twin's world is the rig as measured; the controller (closed loop)
     // is built from the profile as written, as the firmware was.
-    let plant = rig.as_measured()?;
+    let plant = rig.as_measured().map_err(|e| e.to_string())?;
     let mut replay = match mode {
         LoopMode::OpenLoop => replay_open(trace, &plant, opts, latency_s),
         LoopMode::ClosedLoop => {
@@ -235,7 +235,7 @@ fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Res
     let (path, text) = rig.default_gains.as_ref().ok_or_else(|| format!("rig '{}' names no gains file: closed-loop replay needs the flashed gains", rig.id))?;
     let g = GainsFile::from_toml_str(text, &path.display().to_string()).map_err(|e| e.to_string())?;
     let period_s = fw.header.period_us as f64 * 1e-6;
-    let config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference)?;
+    let config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(|e| e.to_string())?;
     let hash = gains_hash(&config.gains.k);
     if hash != fw.header.gains_hash {
         notes.push(format!("the log's gains hash {:08x} differs from {:08x} of {}: the twin's controller is not the one flashed", fw.header.gains_hash, hash, path.display()));

@@ -237,7 +237,7 @@ pub fn prepare(scenario: &Scenario, scenario_path: &Path, base_rig: &Rig, gains_
             };
             // The firmware is built from the nominal rig: overrides change the
             // world the controller meets, never the constants it was flashed with.
-            let mut c = controller_config(base_rig, k, control_period_s, est)?;
+            let mut c = controller_config(base_rig, k, control_period_s, est).map_err(|e| e.to_string())?;
             c.gains.x_ref_m = scenario.controller.x_ref_m as f32;
             Some(c)
         }

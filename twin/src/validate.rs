@@ -13,37 +13,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use model::Rig;
+use model::params::Sampling;
 use serde::{Deserialize, Serialize};
 
 use crate::margins::{LoopSpec, Margins, margins};
 use crate::rng::Rng;
 use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
 use crate::sim;
-
-/// Mechanical values sampled within the profile's URDF tolerances.
-const MECHANICAL: [&str; 7] = [
-    "cart_mass_kg",
-    "pendulum_mass_kg",
-    "com_distance_m",
-    "inertia_com_kg_m2",
-    "cart_coulomb_n",
-    "cart_viscous_n_s_m",
-    "pivot_damping_n_m_s_rad",
-];
-
-/// Hardware values sampled within their rig.toml tolerances (the back-EMF
-/// constant follows the torque constant). The loop's period and latency are
-/// sampled too, as scenario timing.
-const HARDWARE: [&str; 8] = [
-    "environment.gravity_m_s2",
-    "supply.voltage_v",
-    "driver.voltage_drop_v",
-    "motor.torque_constant_n_m_a",
-    "motor.resistance_ohm",
-    "motor.rotor_inertia_kg_m2",
-    "motor.inductance_h",
-    "transmission.pulley_radius_m",
-];
 
 /// What a campaign draws besides the rig's parameters, and what a run must do.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -104,36 +80,26 @@ pub struct RunRecord {
 pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, String> {
     // Sample around the rig as measured: that is the best estimate of the
     // real plant, and [measured] values lie inside the declared tolerances.
-    let measured = rig.as_measured()?;
+    let measured = rig.as_measured().map_err(|e| e.to_string())?;
     let rig = &measured;
     let h = rig.hardware.as_ref().ok_or("a campaign needs the rig's hardware profile (rig.toml): tolerances come from there")?;
     let mut rng = Rng::derive(seed, index);
     let mut overrides = BTreeMap::new();
-    let t = &h.urdf_tolerances;
-    let m = &rig.mechanics;
-    let nominal = [
-        (m.cart_mass_kg, t.cart_mass_kg.tol),
-        (m.pendulum_mass_kg, t.pendulum_mass_kg.tol),
-        (m.com_distance_m, t.com_distance_m.tol),
-        (m.inertia_com_kg_m2, t.inertia_com_kg_m2.tol),
-        (m.cart_coulomb_n, t.cart_coulomb_n.tol),
-        (m.cart_viscous_n_s_m, t.cart_viscous_n_s_m.tol),
-        (m.pivot_damping_n_m_s_rad, t.pivot_damping_n_m_s_rad.tol),
-    ];
-    for (key, (v, tol)) in MECHANICAL.iter().zip(nominal) {
-        // Within value ± tol, never below 0 (friction, inertia).
-        let x = rng.uniform((v - tol).max(0.0), v + tol);
-        overrides.insert(key.to_string(), x);
+    // The rig's parameter table says what is sampled, in its order.
+    for def in model::params::PARAMS {
+        match def.sampling {
+            Sampling::Fixed => {}
+            Sampling::Uniform => {
+                let (v, tol) = rig.nominal_and_tol(def.key).ok_or_else(|| format!("rig '{}' has no value for {}", rig.id, def.key))?;
+                // Within value ± tol, never below 0 (friction, inertia).
+                overrides.insert(def.key.to_string(), rng.uniform((v - tol).max(0.0), v + tol));
+            }
+            Sampling::SameAs(other) => {
+                let v = *overrides.get(other).ok_or_else(|| format!("{} follows {other}, which is not sampled before it", def.key))?;
+                overrides.insert(def.key.to_string(), v);
+            }
+        }
     }
-    let params: BTreeMap<&str, &model::profile::Param> = h.params().into_iter().collect();
-    for key in HARDWARE {
-        let p = params.get(key).ok_or_else(|| format!("rig.toml has no {key}"))?;
-        let x = rng.uniform((p.value - p.tol).max(0.0), p.value + p.tol);
-        overrides.insert(key.to_string(), x);
-    }
-    // In SI units the back-EMF constant is the torque constant: one draw for both.
-    let kt = overrides["motor.torque_constant_n_m_a"];
-    overrides.insert("motor.back_emf_v_s_rad".to_string(), kt);
     let period = h.control.period_s.value + rng.uniform(-h.control.period_s.tol, h.control.period_s.tol);
     let latency = (h.control.latency_s.value + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
     let initial = Initial {

@@ -82,21 +82,21 @@ fn estimator_choices_and_errors() {
     assert_eq!(explicit.velocity_estimator, ControllerConfig::seed_with_tracking().velocity_estimator);
     assert_eq!(controller_config(&rig, SEED_K, 0.004, EstimatorChoice::BackwardDifference).unwrap().control_period_s, 0.004);
 
-    let e = controller_config(&rig, [f64::NAN, 0.0, 0.0, 0.0], 0.002, EstimatorChoice::BackwardDifference).unwrap_err();
+    let e = controller_config(&rig, [f64::NAN, 0.0, 0.0, 0.0], 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("K[0]"), "{e}");
-    let e = controller_config(&rig, SEED_K, 0.0, EstimatorChoice::BackwardDifference).unwrap_err();
+    let e = controller_config(&rig, SEED_K, 0.0, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("period"), "{e}");
 
     // A bare URDF: the error names the missing profile.
     let mut bare = Rig::seed();
     bare.hardware = None;
-    let e = controller_config(&bare, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err();
+    let e = controller_config(&bare, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("no hardware profile") && e.contains("rig.toml") && e.contains("seed"), "{e}");
 
     // A profile whose velocity window the controller cannot run.
     let mut odd = Rig::seed();
     odd.hardware.as_mut().unwrap().control.velocity_window_samples.value = 8.0;
-    let e = controller_config(&odd, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err();
+    let e = controller_config(&odd, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("velocity_window_samples"), "{e}");
     assert!(controller_config(&odd, SEED_K, 0.002, EstimatorChoice::TrackingBandwidth { bandwidth_rad_s: 60.0 }).is_ok());
 

@@ -165,31 +165,11 @@ impl std::error::Error for GainsFileError {}
 
 /// 1-based (line, column) of a byte offset.
 fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = text.get(..offset).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let column = before[line_start..].chars().count() + 1;
-    (line, column)
+    let p = model::error::TextPos::of_offset(text, offset);
+    (p.line, p.column)
 }
 
-/// Byte span of the key at `path` (e.g. `["rig", "id"]`) in the text.
-fn key_span(text: &str, path: &[&str]) -> Option<core::ops::Range<usize>> {
-    let root = toml::de::DeTable::parse(text).ok()?;
-    let mut table = root.get_ref();
-    let mut span = None;
-    for (depth, part) in path.iter().enumerate() {
-        let (key, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == *part)?;
-        span = Some(key.span());
-        if depth + 1 < path.len() {
-            match value.get_ref() {
-                toml::de::DeValue::Table(t) => table = t,
-                _ => return None,
-            }
-        }
-    }
-    span
-}
+use model::toml_place::key_span;
 
 struct Problem {
     key: &'static str,

@@ -13,6 +13,12 @@ use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, TrackingGains};
 use crate::supervisor::MAX_STILL_SAMPLES;
 use crate::{ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
 
+/// Why a rig cannot be mapped to the controller's constants: the value at
+/// fault and what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
 /// Which velocity estimator the controller runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EstimatorChoice {
@@ -45,7 +51,11 @@ pub enum EstimatorChoice {
 ///   at −homing duty; the profile has no separate entry);
 /// - `cart_mass_kg`: m1 from the URDF, without the rotor's reflected inertia,
 ///   because the firmware's inverse V = (F/m1 − d·ẋ)/c divides by m1.
-pub fn controller_config(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoice) -> Result<ControllerConfig, String> {
+pub fn controller_config(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoice) -> Result<ControllerConfig, ConfigError> {
+    config_of(rig, gains, period_s, estimator).map_err(ConfigError)
+}
+
+fn config_of(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoice) -> Result<ControllerConfig, String> {
     let h = rig.hardware.as_ref().ok_or_else(|| format!(
         "rig '{}' has no hardware profile (rig.toml): the controller needs its encoders, pulley radius, motor model, supply, PWM, safety limits and start-up duties; a bare URDF can only be analysed (twin model / twin lqr), not run",
         rig.id))?;
