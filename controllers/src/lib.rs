@@ -14,6 +14,7 @@ pub mod controller;
 pub mod encoder;
 pub mod estimator;
 pub mod fbits;
+pub mod firmware;
 pub mod lqr;
 pub mod supervisor;
 pub mod telemetry;

@@ -103,14 +103,7 @@ pub struct Header<'a> {
 /// header's `gains=`, so a log names the exact K it ran with. Compute it on
 /// the host from a gains file with the K the controller config holds.
 pub fn gains_hash(k: &[f32; 4]) -> u32 {
-    let mut h: u32 = 0x811c_9dc5;
-    for g in k {
-        for b in g.to_bits().to_le_bytes() {
-            h ^= b as u32;
-            h = h.wrapping_mul(0x0100_0193);
-        }
-    }
-    h
+    crate::firmware::GainsHash::of(k).0
 }
 
 /// CRC-8, polynomial 0x07, initial value 0 (CRC-8/SMBUS): detects every

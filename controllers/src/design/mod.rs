@@ -11,10 +11,12 @@
 //! * [`sampled_data_lqr`]: the continuous cost sampled exactly (Van Loan).
 //! * [`design`]: one entry point selected by [`Method`].
 //! * [`gains_file`]: the TOML gains file.
+//! * [`gains_choice`]: which gains a run uses, and the rig-stamp policy.
 //! * [`rig_config`]: a rig's hardware profile → the controller's constants.
 
 pub mod discretize;
 pub mod error;
+pub mod gains_choice;
 pub mod gains_file;
 pub mod lqr;
 pub mod riccati;
@@ -23,10 +25,11 @@ mod validate;
 
 pub use discretize::{SampledCost, sampled_cost, zoh};
 pub use error::DesignError;
+pub use gains_choice::{GainsChoice, GainsError, ResolvedGains, resolve as resolve_gains, rig_stamp, stamp_mismatch};
 pub use gains_file::{GainsFile, GainsFileError, RigStamp};
 pub use lqr::{
     LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
 };
-pub use rig_config::{EstimatorChoice, config_rust_expr, controller_config};
+pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
 pub use validate::{PSD_TOL, SYMMETRY_TOL};

@@ -1,0 +1,198 @@
+//! The firmware contract: what the AVR firmware, its build script and the
+//! twin's boards (SIL, PIL, replay) must agree on, written once.
+//!
+//! - the clock ([`F_CPU_HZ`]) and the UART rate ([`BAUD`]);
+//! - the pin wiring of the seed board ([`pins`]): which Uno pin carries which
+//!   encoder channel, the limit switch, the motor driver's direction and PWM;
+//! - the PWM timer: one PWM period is one control period, and the compare
+//!   value of a duty ([`pwm_compare`]) with the pin's resulting high time
+//!   ([`pwm_high_cycles`]);
+//! - the identity of the gains a firmware runs ([`GainsHash`]);
+//! - what a firmware can run ([`StartMode`], [`FirmwareNeeds::check`]).
+//!
+//! `no_std` like the rest of the crate: the firmware uses the same constants
+//! and checks its fixed-point compare against [`pwm_compare`] at compile time.
+
+use core::fmt;
+
+use crate::supervisor::Mode;
+
+/// The Uno's crystal, Hz.
+pub const F_CPU_HZ: u32 = 16_000_000;
+/// The telemetry UART rate: exact at 16 MHz with U2X0 (docs/serial-log.md).
+pub const BAUD: u32 = 1_000_000;
+
+/// A pin of the ATmega328P: its port letter and bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PortPin {
+    /// `b'B'`, `b'C'` or `b'D'`.
+    pub port: u8,
+    pub bit: u8,
+}
+
+impl PortPin {
+    pub const fn new(port: u8, bit: u8) -> PortPin {
+        PortPin { port, bit }
+    }
+
+    /// The pin's bit in its port's registers.
+    pub const fn mask(self) -> u8 {
+        1 << self.bit
+    }
+}
+
+impl fmt::Display for PortPin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "P{}{}", self.port as char, self.bit)
+    }
+}
+
+/// The seed rig's wiring (docs/firmware.md, "Pins").
+pub mod pins {
+    use super::PortPin;
+    /// D2 = PD2, INT0: cart encoder channel A (the interrupt counts its every change).
+    pub const CART_A: PortPin = PortPin::new(b'D', 2);
+    /// D4 = PD4: cart encoder channel B (the direction).
+    pub const CART_B: PortPin = PortPin::new(b'D', 4);
+    /// D3 = PD3, INT1: pendulum encoder channel A.
+    pub const PENDULUM_A: PortPin = PortPin::new(b'D', 3);
+    /// D5 = PD5: pendulum encoder channel B.
+    pub const PENDULUM_B: PortPin = PortPin::new(b'D', 5);
+    /// D6 = PD6: the limit switch, HIGH while pressed.
+    pub const LIMIT: PortPin = PortPin::new(b'D', 6);
+    /// D8 = PB0: the motor driver's direction input.
+    pub const DIRECTION: PortPin = PortPin::new(b'B', 0);
+    /// D9 = PB1, OC1A: the motor driver's PWM input.
+    pub const PWM: PortPin = PortPin::new(b'B', 1);
+}
+
+/// Timer1's compare value for a duty of `magnitude` counts of `pwm_max`:
+/// the same fraction of the period, rounded to the nearest cycle.
+pub const fn pwm_compare(magnitude: u32, pwm_max: u32, period_cycles: u32) -> u32 {
+    let m = if magnitude > pwm_max { pwm_max } else { magnitude };
+    ((2 * m as u64 * period_cycles as u64 + pwm_max as u64) / (2 * pwm_max as u64)) as u32
+}
+
+/// How long the PWM pin is high in one period, cycles, for a duty of
+/// `magnitude` counts: none at 0 (the firmware disconnects OC1A), the whole
+/// period at full duty (the compare never matches), else from the period
+/// start until the compare match clears it, compare + 1 cycles (fast PWM).
+pub const fn pwm_high_cycles(magnitude: u32, pwm_max: u32, period_cycles: u32) -> u32 {
+    if magnitude == 0 {
+        return 0;
+    }
+    if magnitude >= pwm_max {
+        return period_cycles;
+    }
+    let high = pwm_compare(magnitude, pwm_max, period_cycles) + 1;
+    if high > period_cycles { period_cycles } else { high }
+}
+
+/// The gains a firmware was built with: FNV-1a (32 bit) over the
+/// little-endian bytes of the four f32 gains, as the log header's `gains=`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct GainsHash(pub u32);
+
+impl GainsHash {
+    pub fn of(k: &[f32; 4]) -> GainsHash {
+        let mut h: u32 = 0x811c_9dc5;
+        for g in k {
+            for b in g.to_bits().to_le_bytes() {
+                h ^= b as u32;
+                h = h.wrapping_mul(0x0100_0193);
+            }
+        }
+        GainsHash(h)
+    }
+}
+
+/// Eight lower-case hex digits, as in the log header.
+impl fmt::Display for GainsHash {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:08x}", self.0)
+    }
+}
+
+/// How a firmware build starts, which decides the runs it can do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartMode {
+    /// As flashed: homing, the start-up sequence, the catch by hand.
+    Homing,
+    /// `start-running`: balancing from reset with the rig held upright and
+    /// centred (processor-in-the-loop balance runs only; never flashed).
+    Running,
+}
+
+impl StartMode {
+    /// From the mode a firmware's header says it starts in.
+    pub fn of(mode: Mode) -> Option<StartMode> {
+        match mode {
+            Mode::Homing => Some(StartMode::Homing),
+            Mode::Running => Some(StartMode::Running),
+            _ => None,
+        }
+    }
+
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            StartMode::Homing => "homing",
+            StartMode::Running => "running",
+        }
+    }
+}
+
+/// What a run needs of the firmware it runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FirmwareNeeds {
+    pub start: StartMode,
+    /// The gains the run means to exercise, when it names them.
+    pub gains: Option<GainsHash>,
+}
+
+/// Why a firmware cannot do a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Incompatible {
+    /// The firmware starts in a mode the run cannot use (`found`: the
+    /// header's start mode).
+    StartMode { needed: StartMode, found: Mode },
+    /// The firmware carries other gains than the run means to exercise.
+    Gains { needed: GainsHash, found: GainsHash },
+}
+
+impl fmt::Display for Incompatible {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Incompatible::StartMode { needed: StartMode::Running, found } => write!(
+                f,
+                "it starts in {}; a run that balances from t = 0 needs a firmware that starts in RUNNING (cargo feature start-running, firmware-avr/build-pil.sh → balance.elf)",
+                found.as_str()
+            ),
+            Incompatible::StartMode { needed: StartMode::Homing, found } => write!(
+                f,
+                "it starts in {}; the start-up sequence needs the firmware as flashed (starts in HOMING, firmware-avr/build-pil.sh → startup.elf)",
+                found.as_str()
+            ),
+            Incompatible::Gains { needed, found } => write!(
+                f,
+                "its gains (hash {found}) are not the gains of the run (hash {needed}): build it with those gains (FIRMWARE_GAINS) or give the gains it was built with"
+            ),
+        }
+    }
+}
+
+impl FirmwareNeeds {
+    /// Whether a firmware that starts in `start_mode` with `gains` (its
+    /// header) can do the run: the one check every path (run, suite,
+    /// validate, replay) makes.
+    pub fn check(&self, start_mode: Mode, gains: GainsHash) -> Result<(), Incompatible> {
+        if StartMode::of(start_mode) != Some(self.start) {
+            return Err(Incompatible::StartMode { needed: self.start, found: start_mode });
+        }
+        if let Some(needed) = self.gains
+            && needed != gains
+        {
+            return Err(Incompatible::Gains { needed, found: gains });
+        }
+        Ok(())
+    }
+}
