@@ -18,14 +18,14 @@
 //!   (default 1500 = 3 s at 2 ms).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use controllers::design::{EstimatorChoice, GainsFile, config_rust_expr, controller_config};
-use controllers::telemetry::gains_hash;
+use controllers::design::{EstimatorChoice, GainsChoice, config_rust_expr, controller_config, resolve_gains};
+use controllers::firmware::GainsHash;
 use model::Rig;
 
-/// The Uno's crystal.
-const F_CPU_HZ: f64 = 16_000_000.0;
+/// The Uno's crystal (the firmware contract's).
+const F_CPU_HZ: f64 = controllers::firmware::F_CPU_HZ as f64;
 /// Least time from the input sample to the period boundary: the control step
 /// must finish inside it. Measured in simavr (docs/firmware.md), the step
 /// in Running takes at most ≈4 800 cycles = 0.30 ms; 400 µs = 6 400 cycles
@@ -62,30 +62,35 @@ fn main() {
     println!("cargo:rerun-if-changed={}", rig_dir.join("rig.toml").display());
     println!("cargo:rerun-if-changed={}", rig_dir.join(&hardware.urdf).display());
 
-    let (gains_path, gains_text) = match std::env::var_os("FIRMWARE_GAINS") {
-        Some(p) => {
-            let p = PathBuf::from(p);
-            let text = std::fs::read_to_string(&p).unwrap_or_else(|e| fail(format!("{}: cannot read: {e}", p.display())));
-            (p, text)
+    // The one gains resolution and rig-stamp policy (controllers::design::
+    // gains_choice), strict here: a firmware is flashed with gains for its
+    // rig unless told otherwise.
+    let explicit = std::env::var_os("FIRMWARE_GAINS").map(PathBuf::from);
+    let gains = resolve_gains(&rig, &[GainsChoice::File(explicit.as_deref()), GainsChoice::RigDefault])
+        .unwrap_or_else(|e| fail(format!("{}: {e}; set FIRMWARE_GAINS", rig_dir.display())));
+    if let Some(p) = &explicit {
+        println!("cargo:rerun-if-changed={}", p.display());
+    } else if let Some(g) = &hardware.gains {
+        println!("cargo:rerun-if-changed={}", rig_dir.join(g).display());
+    }
+    if let Err(e) = gains.require_match() {
+        if std::env::var("FIRMWARE_ALLOW_GAINS_MISMATCH").as_deref() == Ok("1") {
+            println!("cargo:warning={e}");
+        } else {
+            fail(format!("{e}; redesign the gains (twin lqr --out) or set FIRMWARE_ALLOW_GAINS_MISMATCH=1"));
         }
-        None => rig.default_gains.clone().unwrap_or_else(|| {
-            fail(format!("{}: rig.toml names no gains file; set FIRMWARE_GAINS", rig_dir.display()))
-        }),
-    };
-    println!("cargo:rerun-if-changed={}", gains_path.display());
-    let gains = GainsFile::from_toml_str(&gains_text, &gains_path.display().to_string())
-        .unwrap_or_else(|e| fail(e.to_string()));
-    check_stamp(&gains, &gains_path, &rig);
+    }
+    let gains_path = gains.source.clone();
 
     // The loop runs at the rig's control period; a discrete gain must have
     // been designed for exactly that period.
     let period_s = hardware.control.period_s.value;
     if let Some(p) = gains.period_s {
         if (p - period_s).abs() > 1e-12 {
-            fail(format!("{}: designed for a {p} s period, but rig.toml's control.period_s is {period_s} s", gains_path.display()));
+            fail(format!("{gains_path}: designed for a {p} s period, but rig.toml's control.period_s is {period_s} s"));
         }
     } else {
-        println!("cargo:warning={}: a continuous-time gain, flashed for the {period_s} s loop", gains_path.display());
+        println!("cargo:warning={gains_path}: a continuous-time gain, flashed for the {period_s} s loop");
     }
 
     let config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
@@ -134,19 +139,19 @@ fn main() {
     header_safe("rig id", &rig.id);
     let fingerprint = rig.fingerprint();
     header_safe("rig fingerprint", &fingerprint);
-    let hash = gains_hash(&config.gains.k);
+    let hash = GainsHash::of(&config.gains.k);
 
     let mut out = String::new();
     let w = &mut out;
-    writeln!(w, "// Written by build.rs from {} and {}; do not edit.", rig_dir.display(), gains_path.display()).unwrap();
+    writeln!(w, "// Written by build.rs from {} and {gains_path}; do not edit.", rig_dir.display()).unwrap();
     writeln!(w, "/// The controller's constants, from the rig through `controllers::design::controller_config`.").unwrap();
     writeln!(w, "pub const CONFIG: ::controllers::ControllerConfig = {};", config_rust_expr(&config)).unwrap();
     writeln!(w, "/// rig.toml's id.").unwrap();
     writeln!(w, "pub const RIG_ID: &str = {:?};", rig.id).unwrap();
     writeln!(w, "/// `model::Rig::fingerprint` of the rig.").unwrap();
     writeln!(w, "pub const RIG_FINGERPRINT: &str = {fingerprint:?};").unwrap();
-    writeln!(w, "/// `controllers::telemetry::gains_hash` of CONFIG.gains.k (design method {:?}).", gains.method).unwrap();
-    writeln!(w, "pub const GAINS_HASH: u32 = 0x{hash:08x};").unwrap();
+    writeln!(w, "/// `controllers::firmware::GainsHash` of CONFIG.gains.k.").unwrap();
+    writeln!(w, "pub const GAINS_HASH: ::controllers::firmware::GainsHash = ::controllers::firmware::GainsHash(0x{hash});").unwrap();
     writeln!(w, "/// The control period = the PWM period, in CPU cycles and µs.").unwrap();
     writeln!(w, "pub const PERIOD_CYCLES: u32 = {period_cycles};").unwrap();
     writeln!(w, "pub const PERIOD_US: u32 = {};", period_cycles / 16).unwrap();
@@ -162,19 +167,4 @@ fn main() {
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let path = out_dir.join("rig_config.rs");
     std::fs::write(&path, out).unwrap_or_else(|e| fail(format!("{}: {e}", path.display())));
-}
-
-fn check_stamp(gains: &GainsFile, path: &Path, rig: &Rig) {
-    let fingerprint = rig.fingerprint();
-    if gains.rig.fingerprint == fingerprint && gains.rig.id == rig.id {
-        return;
-    }
-    let message = format!(
-        "{} was designed for rig '{}' (fingerprint {}), not for rig '{}' (fingerprint {})",
-        path.display(), gains.rig.id, gains.rig.fingerprint, rig.id, fingerprint);
-    if std::env::var("FIRMWARE_ALLOW_GAINS_MISMATCH").as_deref() == Ok("1") {
-        println!("cargo:warning={message}");
-    } else {
-        fail(format!("{message}; redesign the gains (twin lqr --out) or set FIRMWARE_ALLOW_GAINS_MISMATCH=1"));
-    }
 }

@@ -134,9 +134,14 @@ impl StartMode {
     }
 
     pub const fn as_str(self) -> &'static str {
+        self.mode().as_str()
+    }
+
+    /// The supervisor's mode at reset.
+    pub const fn mode(self) -> Mode {
         match self {
-            StartMode::Homing => "homing",
-            StartMode::Running => "running",
+            StartMode::Homing => Mode::Homing,
+            StartMode::Running => Mode::Running,
         }
     }
 }

@@ -18,6 +18,7 @@
 //! need 32-bit divisions), signed ones with a leading `-`. Header numbers are
 //! decimal: the header is written once.
 
+use crate::firmware::GainsHash;
 use crate::supervisor::{Event, KillReason, Mode};
 
 /// Version of the line format; the header's `proto=` key.
@@ -84,8 +85,8 @@ pub struct Header<'a> {
     pub rig_id: &'a str,
     /// The rig model's fingerprint (`model::Rig::fingerprint`).
     pub rig_fingerprint: &'a str,
-    /// [`gains_hash`] of the K that was flashed.
-    pub gains_hash: u32,
+    /// The hash of the K that was flashed.
+    pub gains_hash: GainsHash,
     /// The control period in µs.
     pub period_us: u32,
     /// From the input sample to the instant the new duty reaches the motor
@@ -97,13 +98,6 @@ pub struct Header<'a> {
     pub start_mode: Mode,
     /// The reset cause register (MCUSR) read at start-up.
     pub reset_flags: u8,
-}
-
-/// FNV-1a (32 bit) over the little-endian bytes of the four f32 gains: the
-/// header's `gains=`, so a log names the exact K it ran with. Compute it on
-/// the host from a gains file with the K the controller config holds.
-pub fn gains_hash(k: &[f32; 4]) -> u32 {
-    crate::firmware::GainsHash::of(k).0
 }
 
 /// CRC-8, polynomial 0x07, initial value 0 (CRC-8/SMBUS): detects every
@@ -355,7 +349,7 @@ pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
     w.bytes(header.rig_fingerprint.as_bytes());
     w.bytes(b",gains=");
     // Fixed width: a hash, not a quantity.
-    for byte in header.gains_hash.to_be_bytes() {
+    for byte in header.gains_hash.0.to_be_bytes() {
         w.byte(HEX_LOWER[(byte >> 4) as usize]);
         w.byte(HEX_LOWER[(byte & 0xf) as usize]);
     }

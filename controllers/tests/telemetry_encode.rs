@@ -3,8 +3,8 @@
 
 use controllers::telemetry::{
     self, EventLine, Header, MAX_EVENT_LEN, MAX_RECORD_LEN, Record, crc8, encode_event, encode_header, encode_record,
-    gains_hash,
 };
+use controllers::firmware::GainsHash;
 use controllers::{Event, KillReason, Mode};
 
 fn record() -> Record {
@@ -103,7 +103,7 @@ fn the_header_carries_every_key_in_decimal() {
         firmware: "firmware-avr/0.1.0",
         rig_id: "seed",
         rig_fingerprint: "4f7db08e4ac81fde",
-        gains_hash: 0x0012_abcd,
+        gains_hash: GainsHash(0x0012_abcd),
         period_us: 2000,
         latency_us: 1000,
         baud: 1_000_000,
@@ -128,10 +128,11 @@ fn the_gains_hash_is_fnv1a_of_the_f32_bytes() {
     for b in bytes {
         h = (h ^ b as u32).wrapping_mul(16777619);
     }
-    assert_eq!(gains_hash(&k), h);
+    assert_eq!(GainsHash::of(&k), GainsHash(h));
+    assert_eq!(GainsHash::of(&k).to_string(), format!("{h:08x}"));
     let mut k2 = k;
     k2[3] = f32::from_bits(k2[3].to_bits() ^ 1);
-    assert_ne!(gains_hash(&k2), h);
+    assert_ne!(GainsHash::of(&k2), GainsHash(h));
 }
 
 #[test]

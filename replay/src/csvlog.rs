@@ -11,6 +11,7 @@ use std::io::Read;
 
 use serde::Deserialize;
 
+use crate::error::ReplayError;
 use crate::stream::{DamageKind, DamageReport, LineSplitter, RawLine};
 use crate::trace::Trace;
 
@@ -59,14 +60,14 @@ impl Column {
         ("skip", Column::Skip),
     ];
 
-    pub fn parse(name: &str) -> Result<Column, String> {
+    pub fn parse(name: &str) -> Result<Column, ReplayError> {
         let n = name.trim();
         Column::VOCABULARY.iter().find(|(k, _)| *k == n).map(|(_, c)| *c).ok_or_else(|| {
-            format!("unknown column '{n}': expected one of {}", Column::VOCABULARY.iter().map(|(k, _)| *k).collect::<Vec<_>>().join(", "))
+            ReplayError::Input(format!("unknown column '{n}': expected one of {}", Column::VOCABULARY.iter().map(|(k, _)| *k).collect::<Vec<_>>().join(", ")))
         })
     }
 
-    pub fn parse_list(list: &str) -> Result<Vec<Column>, String> {
+    pub fn parse_list(list: &str) -> Result<Vec<Column>, ReplayError> {
         list.split(',').map(Column::parse).collect()
     }
 
@@ -96,7 +97,7 @@ pub enum StepStart {
 }
 
 impl StepStart {
-    pub fn parse(s: &str) -> Result<StepStart, String> {
+    pub fn parse(s: &str) -> Result<StepStart, ReplayError> {
         match s.trim() {
             "first-sample" => Ok(StepStart::FirstSample),
             "motion" => Ok(StepStart::Motion),
@@ -105,7 +106,7 @@ impl StepStart {
                 .ok()
                 .filter(|v| v.is_finite() && *v >= 0.0)
                 .map(StepStart::At)
-                .ok_or_else(|| format!("step start '{other}': expected first-sample, motion or seconds ≥ 0")),
+                .ok_or_else(|| ReplayError::Input(format!("step start '{other}': expected first-sample, motion or seconds ≥ 0"))),
         }
     }
 }
@@ -126,6 +127,17 @@ pub struct MappingFile {
     pub theta_offset_rad: Option<f64>,
     pub delimiter: Option<String>,
     pub latency_s: Option<f64>,
+}
+
+impl MappingFile {
+    /// Reads a mapping file's text; an error names `file`, the line and
+    /// the column.
+    pub fn parse(text: &str, file: &std::path::Path) -> Result<MappingFile, ReplayError> {
+        toml::from_str(text).map_err(|e| {
+            let place = e.span().map_or(String::new(), |s| format!(":{}", model::error::TextPos::of_offset(text, s.start)));
+            ReplayError::Input(format!("{}{place}: {}", file.display(), e.message().trim()))
+        })
+    }
 }
 
 /// Everything needed to read one CSV log.
@@ -172,7 +184,7 @@ impl CsvMapping {
     }
 
     /// Applies a mapping file's keys.
-    pub fn apply_file(&mut self, f: &MappingFile) -> Result<(), String> {
+    pub fn apply_file(&mut self, f: &MappingFile) -> Result<(), ReplayError> {
         if let Some(c) = &f.columns {
             self.columns = c.iter().map(|n| Column::parse(n)).collect::<Result<_, _>>()?;
         }
@@ -191,42 +203,42 @@ impl CsvMapping {
                 "tab" | "\t" => '\t',
                 " " | "whitespace" => ' ',
                 s if s.chars().count() == 1 => s.chars().next().unwrap_or(','),
-                s => return Err(format!("delimiter '{s}': expected one character, 'tab' or 'whitespace'")),
+                s => return Err(ReplayError::Input(format!("delimiter '{s}': expected one character, 'tab' or 'whitespace'"))),
             };
         }
         Ok(())
     }
 
     /// Refuses mappings that cannot give a trace.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ReplayError> {
         let count = |p: fn(Column) -> bool| self.columns.iter().filter(|c| p(**c)).count();
         if count(Column::is_time) != 1 {
-            return Err("--columns: expected exactly one time column (time_us, time_ms or time_s)".into());
+            return Err(ReplayError::Input("--columns: expected exactly one time column (time_us, time_ms or time_s)".into()));
         }
         if count(Column::is_x) != 1 {
-            return Err("--columns: expected exactly one cart position column (pulley_angle_rad, pulley_angle_deg, cart_counts, x_m or x_mm)".into());
+            return Err(ReplayError::Input("--columns: expected exactly one cart position column (pulley_angle_rad, pulley_angle_deg, cart_counts, x_m or x_mm)".into()));
         }
         if count(Column::is_theta) > 1 {
-            return Err("--columns: at most one pendulum angle column".into());
+            return Err(ReplayError::Input("--columns: at most one pendulum angle column".into()));
         }
         match (count(Column::is_duty), self.duty) {
-            (0, None) => return Err("no command: give a duty column (duty, duty_fraction) or a constant --duty N".into()),
-            (n, Some(_)) if n > 0 => return Err("both a duty column and --duty: give one command source".into()),
-            (n, _) if n > 1 => return Err("--columns: at most one duty column".into()),
+            (0, None) => return Err(ReplayError::Input("no command: give a duty column (duty, duty_fraction) or a constant --duty N".into())),
+            (n, Some(_)) if n > 0 => return Err(ReplayError::Input("both a duty column and --duty: give one command source".into())),
+            (n, _) if n > 1 => return Err(ReplayError::Input("--columns: at most one duty column".into())),
             _ => {}
         }
         if let Some(d) = self.duty
             && !(d.is_finite() && d.abs() <= 255.0)
         {
-            return Err(format!("--duty {d}: expected a signed duty within ±255"));
+            return Err(ReplayError::Input(format!("--duty {d}: expected a signed duty within ±255")));
         }
         for (name, v) in [("x sign", self.x_sign), ("theta sign", self.theta_sign)] {
             if v != 1.0 && v != -1.0 {
-                return Err(format!("{name} {v}: expected 1 or -1"));
+                return Err(ReplayError::Input(format!("{name} {v}: expected 1 or -1")));
             }
         }
         if !(self.pulley_radius_m.is_finite() && self.pulley_radius_m > 0.0) {
-            return Err(format!("pulley radius {} m: expected > 0", self.pulley_radius_m));
+            return Err(ReplayError::Input(format!("pulley radius {} m: expected > 0", self.pulley_radius_m)));
         }
         Ok(())
     }
@@ -279,7 +291,7 @@ fn looks_like_header(text: &str) -> bool {
 }
 
 /// Reads a CSV log into a trace. `source` names it in the report.
-pub fn read_csv<R: Read>(mut input: R, mapping: &CsvMapping, source: &str, first_lines_limit: usize) -> Result<Trace, String> {
+pub fn read_csv<R: Read>(mut input: R, mapping: &CsvMapping, source: &str, first_lines_limit: usize) -> Result<Trace, ReplayError> {
     mapping.validate()?;
     let mut damage = DamageReport::new(first_lines_limit);
     let mut splitter = LineSplitter::new();
@@ -345,13 +357,13 @@ pub fn read_csv<R: Read>(mut input: R, mapping: &CsvMapping, source: &str, first
             Ok(0) => break,
             Ok(n) => n,
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-            Err(e) => return Err(format!("{source}: {e}")),
+            Err(e) => return Err(ReplayError::Log(format!("{source}: {e}"))),
         };
         splitter.push(&chunk[..n], &mut handle);
     }
     splitter.finish(&mut handle);
     if t.len() < 2 {
-        return Err(format!("{source}: {} usable rows: expected at least 2 (check --columns and --format)", t.len()));
+        return Err(ReplayError::Log(format!("{source}: {} usable rows: expected at least 2 (check --columns and --format)", t.len())));
     }
     let mut notes = Vec::new();
     let mut step_start_s = None;

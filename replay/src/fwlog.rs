@@ -6,6 +6,7 @@ use controllers::Mode;
 use controllers::telemetry::Record;
 use model::Rig;
 
+use crate::error::ReplayError;
 use crate::line::HeaderLine;
 use crate::stream::{Item, LogAnalyzer, read_log};
 use crate::trace::{FirmwareTrace, Trace};
@@ -29,7 +30,7 @@ struct Seg {
 }
 
 /// Reads the log (streaming, damage counted) and keeps the chosen segment.
-pub fn read_firmware_log<R: Read>(input: R, rig: &Rig, source: &str, choice: SegmentChoice, first_lines_limit: usize) -> Result<(Trace, LogAnalyzer), String> {
+pub fn read_firmware_log<R: Read>(input: R, rig: &Rig, source: &str, choice: SegmentChoice, first_lines_limit: usize) -> Result<(Trace, LogAnalyzer), ReplayError> {
     let mut best: Option<Seg> = None;
     let mut current: Option<Seg> = None;
     let keep = |s: Seg, best: &mut Option<Seg>| match choice {
@@ -64,21 +65,21 @@ pub fn read_firmware_log<R: Read>(input: R, rig: &Rig, source: &str, choice: Seg
         }
         Item::Event { .. } => {}
     })
-    .map_err(|e| format!("{source}: {e}"))?;
+    .map_err(|e| ReplayError::Log(format!("{source}: {e}")))?;
     if let Some(s) = current.take() {
         keep(s, &mut best);
     }
     let Some(seg) = best else {
-        return Err(match choice {
+        return Err(ReplayError::Log(match choice {
             SegmentChoice::Index(i) => format!("{source}: no segment {i} (the log has {} headers)", analyzer.segments.len()),
             SegmentChoice::Longest => format!("{source}: no header line: not a firmware telemetry log (use --format csv for other logs)"),
-        });
+        }));
     };
     if seg.records.len() < 2 {
-        return Err(format!("{source}: segment {} has {} records: expected at least 2", seg.index, seg.records.len()));
+        return Err(ReplayError::Log(format!("{source}: segment {} has {} records: expected at least 2", seg.index, seg.records.len())));
     }
-    let header = seg.header.clone().ok_or("segment without header")?;
-    let h = rig.hardware.as_ref().ok_or_else(|| format!("rig '{}' has no hardware profile: the log's counts need its encoders", rig.id))?;
+    let header = seg.header.clone().ok_or_else(|| ReplayError::Log(format!("{source}: segment {} without a header", seg.index)))?;
+    let h = rig.hardware.as_ref().ok_or_else(|| ReplayError::Input(format!("rig '{}' has no hardware profile: the log's counts need its encoders", rig.id)))?;
     let tau = std::f64::consts::TAU;
     let m_per_count = tau / h.cart_encoder.counts_per_rev.value * h.transmission.pulley_radius_m.value
         * if h.cart_encoder.counts_increase_toward_positive_x { 1.0 } else { -1.0 };

@@ -5,9 +5,10 @@
 //! - [`capture`]: a summary of a capture in memory (the simavr smoke test and
 //!   `replay-check` use it).
 //! - [`csvlog`]: CSV logs of other rigs through a column mapping.
-//! - [`drive`], [`fit`], [`run`], [`metrics`]: the twin driven open- or
-//!   closed-loop by a recording, the builder's first-order fit as a baseline,
-//!   and the comparison.
+//! - [`predict`], [`fit`], [`run`], [`metrics`]: the twin (its own loop)
+//!   driven open- or closed-loop by a recording, the builder's first-order
+//!   fit as a baseline, and the comparison.
+//! - [`error`]: what can go wrong, and the exit codes.
 //! - [`output`]: JSON, CSV and Rerun outputs; [`serial`]: capture from a
 //!   serial port.
 //!
@@ -15,16 +16,18 @@
 
 pub mod capture;
 pub mod csvlog;
-pub mod drive;
+pub mod error;
 pub mod fit;
 pub mod fwlog;
 pub mod metrics;
 pub mod output;
+pub mod predict;
 pub mod run;
 pub mod schedule;
 pub mod serial;
 pub mod trace;
 
+pub use error::ReplayError;
 pub use serial_log::{line, stream};
 pub use controllers::telemetry::{EventLine, Record};
 pub use serial_log::line::{HeaderLine, Line, LineError, MAX_LINE_LEN, parse_line};

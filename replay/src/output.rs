@@ -7,6 +7,7 @@ use rerun::blueprint::{Blueprint, TextLogView, TimeSeriesView, Vertical};
 use rerun::TimeColumn;
 use serde_json::{Value, json};
 
+use crate::error::ReplayError;
 use crate::run::Replay;
 use crate::stream::SegmentInfo;
 use crate::trace::Trace;
@@ -46,11 +47,11 @@ pub fn json_summary(trace: &Trace, replay: &Replay, rig: &model::Rig, segments: 
 }
 
 /// `t,x_recorded,x_twin,x_fit[,theta_recorded,theta_twin],duty_recorded,duty_twin`.
-pub fn write_csv(path: &Path, r: &Replay) -> Result<(), String> {
-    let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn write_csv(path: &Path, r: &Replay) -> Result<(), ReplayError> {
+    let f = std::fs::File::create(path).map_err(|e| ReplayError::io(path, e))?;
     let mut w = std::io::BufWriter::new(f);
     let has_theta = r.theta_recorded.is_some() && r.theta_twin.is_some();
-    let io = |e: std::io::Error| format!("{}: {e}", path.display());
+    let io = |e: std::io::Error| ReplayError::io(path, e);
     write!(w, "t,x_recorded,x_twin,x_fit").map_err(io)?;
     if has_theta {
         write!(w, ",theta_recorded,theta_twin").map_err(io)?;
@@ -74,11 +75,15 @@ fn err(e: impl std::fmt::Display) -> String {
 /// `replay/x/{recorded,twin,fit}`, `replay/theta/{recorded,twin}`,
 /// `replay/duty/{recorded,twin}`, `replay/error/{x_twin,x_fit}` and the
 /// notes under `replay/notes`.
-pub fn write_rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), String> {
+pub fn write_rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), ReplayError> {
+    rrd(path, trace, r).map_err(|e| ReplayError::io(path, e))
+}
+
+fn rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), String> {
     let rec = rerun::RecordingStreamBuilder::new("cartpole-replay")
         .recording_name(format!("replay {}", trace.source))
         .save(path)
-        .map_err(|e| format!("{}: cannot write the recording: {e}", path.display()))?;
+        .map_err(|e| format!("cannot write the recording: {e}"))?;
     let blueprint = Blueprint::new(Vertical::new([
         TimeSeriesView::new("cart position x [m]").with_origin("/replay/x").into(),
         TimeSeriesView::new("pendulum angle θ [rad]").with_origin("/replay/theta").into(),

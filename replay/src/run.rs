@@ -1,14 +1,15 @@
 //! A trace replayed against the twin and the first-order fit, with metrics.
 
-use controllers::design::GainsFile;
-use controllers::telemetry::gains_hash;
+use controllers::design::{EstimatorChoice, GainsChoice, controller_config, resolve_gains};
+use controllers::firmware::GainsHash;
 use controllers::{BoardInputs, Controller, Mode};
 use model::{Rig, State};
+use twin::TwinError;
 use serde::Serialize;
-use twin::board::{EstimatorChoice, controller_config};
 
-use crate::drive::{Prediction, closed_loop, open_loop, state_of};
+use crate::error::ReplayError;
 use crate::fit::FirstOrderFit;
+use crate::predict::{Prediction, ReplayTwin, closed_loop, open_loop, state_of};
 use crate::metrics::{ChannelMetrics, compare};
 use crate::trace::Trace;
 
@@ -53,17 +54,12 @@ pub enum PendulumChoice {
 /// the multibody to stay well conditioned.
 pub const DETACHED_PENDULUM_KG: f64 = 1e-5;
 
-/// The rig as the recording had it.
-pub fn rig_for(trace: &Trace, rig: &Rig, choice: PendulumChoice) -> Result<(Rig, bool), String> {
-    let detached = match choice {
+/// Whether the recording had its pendulum on the cart.
+pub fn detached(trace: &Trace, choice: PendulumChoice) -> bool {
+    match choice {
         PendulumChoice::Auto => trace.theta_rad.is_none(),
         PendulumChoice::Attached => false,
         PendulumChoice::Detached => true,
-    };
-    if detached {
-        Ok((rig.overridden("pendulum_mass_kg", DETACHED_PENDULUM_KG).map_err(|e| e.to_string())?, true))
-    } else {
-        Ok((rig.clone(), false))
     }
 }
 
@@ -149,7 +145,7 @@ pub fn initial_x_for(trace: &Trace, rig: &Rig, given: Option<f64>) -> (f64, Opti
 }
 
 /// Replays `trace` against `rig`.
-pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, String> {
+pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, ReplayError> {
     let running_at = trace.modes.as_ref().and_then(|m| m.iter().position(|m| *m == Mode::Running));
     let mode = match opts.mode {
         Some(m) => m,
@@ -157,16 +153,16 @@ pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, 
         None => LoopMode::OpenLoop,
     };
     let latency_s = opts.latency_s.unwrap_or(trace.latency_s);
-    // The twin's world is the rig as measured; the controller (closed loop)
-    // is built from the profile as written, as the firmware was.
-    let plant = rig.as_measured().map_err(|e| e.to_string())?;
+    // The twin's world is the rig as measured (the twin's loop applies
+    // [measured]); the controller (closed loop) is built from the profile as
+    // written, as the firmware was.
     let mut replay = match mode {
-        LoopMode::OpenLoop => replay_open(trace, &plant, opts, latency_s),
+        LoopMode::OpenLoop => replay_open(trace, rig, opts, latency_s),
         LoopMode::ClosedLoop => {
             let Some(at) = running_at else {
-                return Err(format!("{}: closed-loop replay needs a firmware log with RUNNING records; this one has none", trace.source));
+                return Err(ReplayError::Input(format!("{}: closed-loop replay needs a firmware log with RUNNING records; this one has none", trace.source)));
             };
-            replay_closed(trace, rig, &plant, opts, latency_s, at)
+            replay_closed(trace, rig, opts, latency_s, at)
         }
     }?;
     if let Some((source, values)) = rig.measured_values() {
@@ -187,10 +183,9 @@ fn metrics_for(opts: &ReplayOptions, t: &[f64], xr: &[f64], xp: &[f64], th: Opti
     PredictorReport::new(x, theta, duty)
 }
 
-fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -> Result<Replay, String> {
+fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -> Result<Replay, ReplayError> {
     let mut notes = trace.notes.clone();
-    let (rig, detached) = rig_for(trace, rig, opts.pendulum)?;
-    let rig = &rig;
+    let detached = detached(trace, opts.pendulum);
     if detached {
         notes.push(format!("pendulum detached: replayed with its mass at {DETACHED_PENDULUM_KG} kg (--pendulum attached to keep it)"));
     }
@@ -204,7 +199,9 @@ fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -
         notes.push("no pendulum angle in the log: the twin's pendulum hangs at rest (θ = π) at the start".into());
     }
     let initial = State { theta_rad: theta0, theta_dot_rad_s: 0.0, x_m: x0, x_dot_m_s: 0.0 };
-    let pred: Prediction = open_loop(rig, &initial, &trace.t_s, &trace.duty, latency_s)?;
+    let overrides = if detached { vec![("pendulum_mass_kg".to_string(), DETACHED_PENDULUM_KG)] } else { Vec::new() };
+    let twin = ReplayTwin { rig, initial, overrides, source: &trace.source };
+    let pred: Prediction = open_loop(&twin, &trace.t_s, &trace.duty, latency_s)?;
     let fit_x = opts.fit.predict(&trace.t_s, &trace.duty, latency_s);
     let th = trace.theta_rad.as_ref().map(|r| (r.as_slice(), pred.theta_rad.as_slice()));
     let twin = metrics_for(opts, &trace.t_s, &trace.x_m, &pred.x_m, th, None);
@@ -229,23 +226,24 @@ fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -
     })
 }
 
-/// The controller the firmware ran: the rig's gains file, the log's period.
-fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Result<Controller, String> {
-    let fw = trace.firmware.as_ref().ok_or("closed-loop replay needs a firmware log")?;
-    let (path, text) = rig.default_gains.as_ref().ok_or_else(|| format!("rig '{}' names no gains file: closed-loop replay needs the flashed gains", rig.id))?;
-    let g = GainsFile::from_toml_str(text, &path.display().to_string()).map_err(|e| e.to_string())?;
+/// The controller the firmware ran: the rig's gains file (stamp checked
+/// as everywhere), the log's period.
+fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Result<Controller, ReplayError> {
+    let fw = trace.firmware.as_ref().ok_or_else(|| ReplayError::Input("closed-loop replay needs a firmware log".into()))?;
+    let g = resolve_gains(rig, &[GainsChoice::RigDefault]).map_err(|e| ReplayError::Input(format!("closed-loop replay needs the flashed gains: {e}")))?;
+    notes.extend(g.warning());
     let period_s = fw.header.period_us as f64 * 1e-6;
-    let config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(|e| e.to_string())?;
-    let hash = gains_hash(&config.gains.k);
+    let config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
+    let hash = GainsHash::of(&config.gains.k);
     if hash != fw.header.gains_hash {
-        notes.push(format!("the log's gains hash {:08x} differs from {:08x} of {}: the twin's controller is not the one flashed", fw.header.gains_hash, hash, path.display()));
+        notes.push(format!("the log's gains hash {} differs from {hash} of {}: the twin's controller is not the one flashed", fw.header.gains_hash, g.source));
     }
     Ok(if fw.header.start_mode == Mode::Running { Controller::new_running(config, 0, 0) } else { Controller::new(config) })
 }
 
-fn replay_closed(trace: &Trace, rig: &Rig, plant: &Rig, opts: &ReplayOptions, latency_s: f64, at: usize) -> Result<Replay, String> {
+fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, at: usize) -> Result<Replay, ReplayError> {
     let mut notes = trace.notes.clone();
-    let fw = trace.firmware.as_ref().ok_or("closed-loop replay needs a firmware log")?;
+    let fw = trace.firmware.as_ref().ok_or_else(|| ReplayError::Input("closed-loop replay needs a firmware log".into()))?;
     let mut ctl = firmware_controller(trace, rig, &mut notes)?;
     // Follow the recording with the controller on the recorded inputs up to
     // the first RUNNING record: the zeros and the estimators as they were.
@@ -267,7 +265,7 @@ fn replay_closed(trace: &Trace, rig: &Rig, plant: &Rig, opts: &ReplayOptions, la
         }
     }
     let (Some(controller), Some(est)) = (snapshot, start_estimate) else {
-        return Err("no RUNNING record".into());
+        return Err(ReplayError::Input(format!("{}: no RUNNING record", trace.source)));
     };
     if mismatches > 0 {
         notes.push(format!("the shared controller fed the recorded inputs disagrees with {mismatches} recorded duties or modes (gains, config or firmware differ)"));
@@ -275,10 +273,11 @@ fn replay_closed(trace: &Trace, rig: &Rig, plant: &Rig, opts: &ReplayOptions, la
     let initial = state_of(&est);
     let t: Vec<f64> = trace.t_s[at..].iter().map(|t| t - trace.t_s[at]).collect();
     let first = fw.records[at];
-    let pred = closed_loop(plant, &initial, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
+    let twin = ReplayTwin { rig, initial, overrides: Vec::new(), source: &trace.source };
+    let pred = closed_loop(&twin, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
     // Recorded positions from the same base: the estimate at the start plus
     // the counts since.
-    let h = rig.hardware.as_ref().ok_or("no hardware profile")?;
+    let h = rig.hardware.as_ref().ok_or_else(|| ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml)", rig.id)))?;
     let tau = std::f64::consts::TAU;
     let mpc = tau / h.cart_encoder.counts_per_rev.value * h.transmission.pulley_radius_m.value * if h.cart_encoder.counts_increase_toward_positive_x { 1.0 } else { -1.0 };
     let rpc = tau / h.pendulum_encoder.counts_per_rev.value * if h.pendulum_encoder.counts_increase_with_theta { 1.0 } else { -1.0 };

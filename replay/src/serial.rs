@@ -10,23 +10,17 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use crate::error::ReplayError;
 use crate::stream::{DamageKind, Item, LineSplitter, LogAnalyzer};
 
-/// Set by SIGINT/SIGTERM.
+/// Set by Ctrl-C (SIGINT) and SIGTERM.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// Installs the Ctrl-C (and SIGTERM) handler that ends a capture cleanly.
-pub fn install_stop_handler() {
-    // SAFETY: the handler only stores to an atomic, which is
-    // async-signal-safe; `signal` is given a valid extern "C" function.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
+/// Installs the Ctrl-C (and SIGTERM) handler that ends a capture cleanly
+/// (the ctrlc crate's, on a thread of its own: nothing runs in the signal
+/// handler itself).
+pub fn install_stop_handler() -> Result<(), ReplayError> {
+    ctrlc::set_handler(request_stop).map_err(|e| ReplayError::Input(format!("cannot install the Ctrl-C handler: {e}")))
 }
 
 /// Whether a stop was requested (signal or [`request_stop`]).
@@ -85,19 +79,19 @@ impl CaptureStats {
 }
 
 /// Captures until Ctrl-C, the duration, or the port closing.
-pub fn capture(opts: &CaptureOptions) -> Result<CaptureStats, String> {
+pub fn capture(opts: &CaptureOptions) -> Result<CaptureStats, ReplayError> {
     let mut port = serialport::new(&opts.port, opts.baud)
         .timeout(Duration::from_millis(100))
         .open_native()
-        .map_err(|e| format!("{}: cannot open the serial port at {} baud: {e}", opts.port, opts.baud))?;
+        .map_err(|e| ReplayError::Input(format!("{}: cannot open the serial port at {} baud: {e}", opts.port, opts.baud)))?;
     let file = std::fs::OpenOptions::new()
         .write(true)
         .create(true)
         .truncate(true)
         .open(&opts.out)
-        .map_err(|e| format!("{}: {e}", opts.out.display()))?;
+        .map_err(|e| ReplayError::io(&opts.out, e))?;
     let mut out = std::io::BufWriter::with_capacity(64 * 1024, file);
-    let io = |e: std::io::Error| format!("{}: {e}", opts.out.display());
+    let io = |e: std::io::Error| ReplayError::io(&opts.out, e);
 
     let mut splitter = LineSplitter::new();
     let mut analyzer = LogAnalyzer::new(0);

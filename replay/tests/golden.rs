@@ -37,9 +37,8 @@ fn a_closed_loop_replay_of_a_firmware_log_is_as_pinned() {
     // The log: the firmware balancing from 5° in simavr, its UART from reset.
     let path = golden::repo().join("scenarios/balance-5deg.toml");
     let sc = twin::scenario::Scenario::load(&path).unwrap();
-    let setup = twin::sim::prepare(&sc, &path, &model::Rig::seed(), None).unwrap();
-    let mut setup = setup.with_firmware(&golden::repo().join(&balance)).unwrap();
-    setup.uart_log = Some(log.clone());
+    let setup = twin::sim::SimSetup::prepare(&sc, &path, &model::Rig::seed(), None).unwrap();
+    let setup = setup.with_firmware(&golden::repo().join(&balance)).unwrap().with_uart_log(&log);
     twin::sim::run(&setup, &mut []).unwrap();
     let v = replay_digest(&["run", log.to_str().unwrap()], &dir);
     golden::check("replay-closed-pil", &json!({ "log": golden::file_digest(&log), "replay": v }));

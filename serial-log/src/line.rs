@@ -12,6 +12,7 @@ use core::fmt;
 use controllers::telemetry::{
     self, EVENT_KILLED, EVENT_TRANSITION, EventLine, PROTOCOL_VERSION, Record, TAG_EVENT, TAG_HEADER, TAG_RECORD,
 };
+use controllers::firmware::GainsHash;
 use controllers::{Event, Mode};
 
 /// Longest line the parser looks at (the header is the longest, ≈ 230 bytes).
@@ -28,8 +29,8 @@ pub struct HeaderLine {
     pub rig_id: String,
     /// `rig_fp=`: the rig model's fingerprint.
     pub rig_fingerprint: String,
-    /// `gains=`: `controllers::telemetry::gains_hash` of the flashed K.
-    pub gains_hash: u32,
+    /// `gains=`: the hash of the flashed K (`controllers::firmware::GainsHash`).
+    pub gains_hash: GainsHash,
     /// `period_us=`: the control period.
     pub period_us: u32,
     /// `latency_us=`: from the input sample to the new duty on the pin.
@@ -303,7 +304,7 @@ fn parse_header(text: &str) -> Result<HeaderLine, LineError> {
     if gains.len() != 8 || !gains.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b)) {
         return Err(field_error("gains", gains, "8 lower-case hex digits"));
     }
-    let gains_hash = u32::from_str_radix(gains, 16).map_err(|_| field_error("gains", gains, "hex"))?;
+    let gains_hash = GainsHash(u32::from_str_radix(gains, 16).map_err(|_| field_error("gains", gains, "hex"))?);
     let period_us = dec_u32("period_us", take("period_us")?)?;
     let latency_us = dec_u32("latency_us", take("latency_us")?)?;
     let baud = dec_u32("baud", take("baud")?)?;

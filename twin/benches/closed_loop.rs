@@ -12,10 +12,10 @@ use std::time::Instant;
 
 use model::Rig;
 use twin::scenario::{DEFAULT_SCENARIO, Engine, Scenario};
-use twin::sim::{self, RunSetup};
+use twin::sim::{self, SimSetup};
 
 /// Median of `repeats` runs: (physics steps per wall second, simulated s per wall s).
-fn measure(setup: &RunSetup, repeats: usize) -> (f64, f64, u64) {
+fn measure(setup: &SimSetup, repeats: usize) -> (f64, f64, u64) {
     // Warm up (caches, page faults of a first world).
     black_box(sim::run(setup, &mut []).expect("runs"));
     let mut rates = Vec::new();
@@ -33,13 +33,13 @@ fn measure(setup: &RunSetup, repeats: usize) -> (f64, f64, u64) {
     (s, r, steps)
 }
 
-fn setup(engine: Engine, friction: bool, duration_s: f64) -> RunSetup {
+fn setup(engine: Engine, friction: bool, duration_s: f64) -> SimSetup {
     let path = Path::new(twin::scenario::DEFAULT_SCENARIO_NAME);
     let mut sc = Scenario::parse(path, DEFAULT_SCENARIO).expect("the default scenario parses");
     sc.plant.engine = engine;
     sc.plant.friction = friction;
     sc.duration_s = duration_s;
-    sim::prepare(&sc, path, &Rig::seed(), None).expect("prepares")
+    SimSetup::prepare(&sc, path, &Rig::seed(), None).expect("prepares")
 }
 
 fn main() {

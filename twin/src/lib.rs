@@ -1,19 +1,37 @@
-//! The cart-pole digital twin: the rig's model and LQR design from the
-//! command line, and (as it grows) the rapier2d plant, actuator, sensors and
-//! the deterministic control loop.
+//! The cart-pole digital twin.
+//!
+//! The world the twin models is everything outside the microcontroller:
+//! [`plant`] (rail, cart, pendulum: rapier2d, or the analytic reference),
+//! [`actuator`] (the DC motor behind the [`driver`]), [`sensors`] (the
+//! encoders and the limit switch) and the [`disturbance`]s a scenario puts
+//! on it. The controller side is a [`board`] behind the Arduino's pins:
+//! ideal, software in the loop, the firmware in simavr, or a recorded log.
+//! [`sim`] wires them into one deterministic loop on the integer-nanosecond
+//! clock of [`time`]; [`metrics`], [`output`], [`record`] and [`agreement`]
+//! observe it. [`scenario`] files say what to run, [`suite`] runs a folder
+//! of them, [`campaign`] validates gains over the rig's tolerances with the
+//! loop's [`margins`]. [`cli`] is the `twin` command line; its exit codes
+//! are [`error`]'s.
 
+pub mod actuator;
+pub mod agreement;
+pub mod board;
+pub mod campaign;
 pub mod cli;
-pub mod gains;
+pub mod disturbance;
+pub mod driver;
+pub mod error;
 pub mod margins;
+pub mod metrics;
+pub mod motion;
+pub mod output;
 pub mod plant;
 pub mod record;
-pub mod actuator;
-pub mod board;
 pub mod rng;
-pub mod sensors;
-pub mod metrics;
-pub mod output;
-pub mod pil;
 pub mod scenario;
+pub mod sensors;
 pub mod sim;
-pub mod validate;
+pub mod suite;
+pub mod time;
+
+pub use error::TwinError;

@@ -10,8 +10,8 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
-            // 2: the input was bad (a file, an option); 1 is kept for "ran, failed a check".
-            ExitCode::from(2)
+            // 2: bad input; 3: the run itself failed (twin::error).
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -1,10 +1,11 @@
-//! What a run did, reduced as it goes (no trace kept), and the verdict of a
-//! scenario's pass criteria on it.
+//! What a run did, reduced as it goes (no trace kept) by an [`Observer`]
+//! of its samples, and the verdict of a scenario's pass criteria on it.
 
 use serde::Serialize;
 
+use crate::motion::wrap_angle;
 use crate::scenario::Criteria;
-use crate::sim::Sample;
+use crate::sim::{Observer, Sample};
 
 /// Default settle bands when a scenario gives none.
 pub const DEFAULT_SETTLE_BAND_THETA_RAD: f64 = 0.02;
@@ -58,11 +59,13 @@ impl Metrics {
         }
     }
 
-    /// Take one physics step's sample; `dt_s` is the step it covers.
-    pub fn observe(&mut self, s: &Sample, dt_s: f64) {
+    /// Take one physics step's sample, θ wrapped into (−π, π].
+    fn observe(&mut self, s: &Sample) {
+        let dt_s = s.dt_s;
+        let theta = wrap_angle(s.state.theta_rad);
         self.samples += 1;
         self.end_s = s.t_s;
-        self.final_theta_rad = s.state.theta_rad;
+        self.final_theta_rad = theta;
         self.final_x_m = s.state.x_m;
         if self.killed_at_s.is_none() && s.balancing && self.balancing_from_s.is_none() {
             self.balancing_from_s = Some(s.t_s - dt_s);
@@ -79,12 +82,12 @@ impl Metrics {
         self.balancing_s += dt_s;
         let st = &s.state;
         self.max_abs_x_m = self.max_abs_x_m.max(st.x_m.abs());
-        self.max_abs_theta_rad = self.max_abs_theta_rad.max(st.theta_rad.abs());
+        self.max_abs_theta_rad = self.max_abs_theta_rad.max(theta.abs());
         self.max_abs_force_n = self.max_abs_force_n.max(s.force_n.abs());
         if s.saturated {
             self.saturated_s += dt_s;
         }
-        if st.theta_rad.abs() > self.band_theta_rad || (st.x_m - self.x_ref_m).abs() > self.band_x_m {
+        if theta.abs() > self.band_theta_rad || (st.x_m - self.x_ref_m).abs() > self.band_x_m {
             self.last_outside_s = Some(s.t_s);
         }
     }
@@ -102,6 +105,13 @@ impl Metrics {
             Some(t) if t >= self.end_s => None,
             Some(t) => Some(t - start),
         }
+    }
+}
+
+/// The metrics are an observer of the run like any other.
+impl Observer for Metrics {
+    fn sample(&mut self, s: &Sample) {
+        self.observe(s);
     }
 }
 

@@ -23,14 +23,15 @@
 //! `FLUSH_ROWS` rows): one log call per step per entity would cost more
 //! than the simulation.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use model::Rig;
 use model::geometry::{Shape2, ShapeKind};
 use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, Spatial3DView, TextLogView, TimeSeriesView, Vertical};
 use rerun::{RecordingStream, TimeColumn};
 
-use crate::sim::{Observer, Sample};
+use crate::error::TwinError;
+use crate::sim::{Observer, Sample, SimEvent};
 
 /// The timeline every time-varying value lives on.
 pub const TIMELINE: &str = "sim_time";
@@ -75,6 +76,8 @@ pub struct Recorder {
     switch_pressed: Option<bool>,
     switch_box: Option<([f32; 2], [f32; 2])>,
     error: Option<String>,
+    /// The file written, or the viewer streamed to, for errors.
+    target: PathBuf,
 }
 
 fn rgba8(c: Option<[f32; 4]>, fallback: [u8; 4]) -> rerun::Color {
@@ -117,25 +120,26 @@ pub fn blueprint() -> Blueprint {
 
 impl Recorder {
     /// Start a recording to `path`, logging one row every `every` physics steps.
-    pub fn create(path: &Path, rig: &Rig, title: &str, every: u64) -> Result<Recorder, String> {
+    pub fn create(path: &Path, rig: &Rig, title: &str, every: u64) -> Result<Recorder, TwinError> {
         let rec = rerun::RecordingStreamBuilder::new("cartpole-twin")
             .recording_name(title)
             .save(path)
-            .map_err(|e| format!("{}: cannot write the recording: {e}", path.display()))?;
-        Recorder::on_stream(rec, rig, every)
+            .map_err(|e| TwinError::io(path, format!("cannot write the recording: {e}")))?;
+        Recorder::on_stream(rec, rig, every, path.to_path_buf()).map_err(|e| TwinError::io(path, e))
     }
 
     /// Spawn a viewer (`rerun` on PATH) and stream the run to it live.
-    pub fn spawn(rig: &Rig, title: &str, every: u64) -> Result<Recorder, String> {
+    pub fn spawn(rig: &Rig, title: &str, every: u64) -> Result<Recorder, TwinError> {
+        let viewer = PathBuf::from("rerun viewer");
         let rec = rerun::RecordingStreamBuilder::new("cartpole-twin")
             .recording_name(title)
             .spawn()
-            .map_err(|e| format!("cannot spawn the Rerun viewer (is `rerun` 0.36 on PATH?): {e}"))?;
-        Recorder::on_stream(rec, rig, every)
+            .map_err(|e| TwinError::io(&viewer, format!("cannot spawn the Rerun viewer (is `rerun` 0.36 on PATH?): {e}")))?;
+        Recorder::on_stream(rec, rig, every, viewer.clone()).map_err(|e| TwinError::io(&viewer, e))
     }
 
     /// The layout and the static rig first, then the run as it comes.
-    fn on_stream(rec: RecordingStream, rig: &Rig, every: u64) -> Result<Recorder, String> {
+    fn on_stream(rec: RecordingStream, rig: &Rig, every: u64, target: PathBuf) -> Result<Recorder, String> {
         blueprint().send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
         let mut r = Recorder {
             rec,
@@ -146,6 +150,7 @@ impl Recorder {
             switch_pressed: None,
             switch_box: None,
             error: None,
+            target,
         };
         r.log_rig(rig)?;
         Ok(r)
@@ -322,12 +327,13 @@ impl Recorder {
     }
 
     /// Send what is buffered and close the file; the first error of the run, if any.
-    pub fn finish(mut self) -> Result<(), String> {
+    pub fn finish(mut self) -> Result<(), TwinError> {
+        let target = self.target.clone();
         if let Some(e) = self.error.take() {
-            return Err(e);
+            return Err(TwinError::io(&target, e));
         }
-        self.flush_columns()?;
-        self.rec.flush_blocking().map_err(err)?;
+        self.flush_columns().map_err(|e| TwinError::io(&target, e))?;
+        self.rec.flush_blocking().map_err(|e| TwinError::io(&target, err(e)))?;
         Ok(())
     }
 }
@@ -394,13 +400,13 @@ impl Observer for Recorder {
         }
     }
 
-    fn event(&mut self, t_s: f64, text: &str) {
+    fn event(&mut self, e: &SimEvent) {
         if self.error.is_some() {
             return;
         }
-        let level = if text.starts_with("KILLED") { rerun::TextLogLevel::WARN } else { rerun::TextLogLevel::INFO };
-        self.rec.set_duration_secs(TIMELINE, t_s);
-        if let Err(e) = self.rec.log("events", &rerun::TextLog::new(text).with_level(level)) {
+        let level = if e.is_kill() { rerun::TextLogLevel::WARN } else { rerun::TextLogLevel::INFO };
+        self.rec.set_duration_secs(TIMELINE, e.t_s);
+        if let Err(e) = self.rec.log("events", &rerun::TextLog::new(e.to_string()).with_level(level)) {
             self.error = Some(err(e));
         }
     }

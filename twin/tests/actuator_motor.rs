@@ -2,7 +2,8 @@
 //! integration, the current limit, back-EMF braking and the ideal actuator.
 
 use model::Rig;
-use twin::actuator::{Actuator, ActuatorCommand, ActuatorKind, DcMotor, DcMotorParams, IdealForce};
+use twin::actuator::{Actuator, ActuatorKind, DcMotor, DcMotorParams, IdealForce};
+use twin::driver::Drive;
 
 fn seed_params() -> DcMotorParams {
     DcMotorParams::from_profile(Rig::seed().hardware.as_ref().unwrap())
@@ -207,14 +208,14 @@ fn the_ideal_actuator_passes_the_force_through_within_the_effort_limit() {
     let mut unlimited = IdealForce { effort_limit_n: None };
     assert_eq!(unlimited.step(1e4).force_n, 1e4);
 
-    // Through the enum: each kind reads its own field of the command.
+    // Through the enum: each kind reads its own field of the drive.
     let mut a = Actuator::from_rig(&rig, ActuatorKind::IdealForce).unwrap();
     assert_eq!(a.reflected_inertia_kg(), 0.0);
-    let out = a.step(ActuatorCommand { duty: 100, force_n: -1.25 }, 0.3, 0.002);
+    let out = a.step(Drive { duty: 100, force_n: -1.25 }, 0.3, 0.002);
     assert_eq!(out.force_n, -1.25);
     let mut m = Actuator::from_rig(&rig, ActuatorKind::DcMotor).unwrap();
     assert_eq!(m.kind(), ActuatorKind::DcMotor);
-    let out = m.step(ActuatorCommand { duty: 100, force_n: -1.25 }, 0.0, 0.002);
+    let out = m.step(Drive { duty: 100, force_n: -1.25 }, 0.0, 0.002);
     assert!(out.force_n > 0.0, "the motor follows the duty, not the force");
     assert!(m.reflected_inertia_kg() > 0.02);
 }

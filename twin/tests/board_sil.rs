@@ -4,7 +4,10 @@
 use controllers::estimator::TrackingGains;
 use controllers::{ControllerConfig, Mode, VelocityEstimatorKind};
 use model::{Rig, State};
-use twin::board::{Board, EstimatorChoice, SilBoard, controller_config};
+use controllers::design::{EstimatorChoice, controller_config};
+use twin::board::{Board, BoardOutput, SilBoard, TickSchedule, World};
+use twin::driver::DriveCommand;
+use twin::motion::StepMotion;
 use twin::sensors::{SensorMode, Sensors};
 
 const SEED_K: [f64; 4] = [9.35777, 2.05238, -0.968795, -1.56884];
@@ -112,11 +115,19 @@ fn state(theta_rad: f64, x_m: f64) -> State {
     State { theta_rad, theta_dot_rad_s: 0.0, x_m, x_dot_m_s: 0.0 }
 }
 
+/// One physics step of 1 ms from `t_ns` with the mechanism held at `s`.
+fn advance(board: &mut dyn Board, sensors: &mut Sensors, s: State, t_ns: u64) -> BoardOutput {
+    let motion = StepMotion { t0_ns: t_ns, t1_ns: t_ns + 1_000_000, start: s, theta_dd: 0.0, x_dd: 0.0 };
+    let mut out = BoardOutput::default();
+    board.advance(World { motion, sensors: Some(sensors) }, &mut out).expect("the board runs");
+    out
+}
+
 /// A SIL board started in Running on the sensors' counts at upright, centre.
 fn running_board(rig: &Rig, sensors: &mut Sensors, upright_centre: &State) -> SilBoard {
     let config = controller_config(rig, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let zero = sensors.read(upright_centre);
-    SilBoard::new_running(config, zero.cart_counts, zero.pendulum_counts)
+    let zero = sensors.clone().read(upright_centre);
+    SilBoard::running(config, (zero.cart_counts, zero.pendulum_counts), TickSchedule::Every { period_ns: 2_000_000 }, 500_000)
 }
 
 #[test]
@@ -127,43 +138,52 @@ fn the_sil_board_pushes_the_cart_under_the_pendulum() {
             let mut sensors = Sensors::from_rig(&rig, &power_on, SensorMode::Encoders).unwrap();
             let mut board = running_board(&rig, &mut sensors, &state(0.0, 0.0));
             let theta = 0.05 * sign;
-            let inputs = sensors.read(&state(theta, 0.0));
-            let step = board.step(inputs.into(), 1_000);
-            assert_eq!(step.mode, Mode::Running);
-            assert_eq!(step.event, None);
+            let out = advance(&mut board, &mut sensors, state(theta, 0.0), 0);
+            let [r] = out.reports.as_slice() else { panic!("one tick at t = 0: {:?}", out.reports) };
+            assert_eq!(r.mode, Some(Mode::Running));
+            assert!(out.events.is_empty());
+            // Sampled at the tick, on the driver the latency later.
+            assert_eq!((r.sampled_ns, r.effective_ns), (0, 500_000));
+            assert_eq!(out.drive, vec![(500_000, DriveCommand::Duty { duty: r.duty, force_n: r.force_n })]);
             // θ > 0: bob toward −x, so the cart must accelerate toward −x.
-            assert!(step.duty as f64 * sign < 0.0, "θ = {theta}: duty {}", step.duty);
-            assert!(step.force_n as f64 * sign < 0.0);
+            assert!(r.duty as f64 * sign < 0.0, "θ = {theta}: duty {}", r.duty);
+            assert!(r.force_n * sign < 0.0);
             // The estimate is the count-quantised angle: 8 counts from power-on
             // at upright (the edge grid's phase differs after a hanging start).
-            assert!((step.estimate.theta_rad as f64 - theta).abs() < 2.0 * std::f64::consts::TAU / 1024.0);
+            assert!((r.estimate.unwrap().theta_rad as f64 - theta).abs() < 2.0 * std::f64::consts::TAU / 1024.0);
             // F = −K0·θ̂ (velocities 0 on the first step, x̂ within a count of 0),
             // then V = F/(m1·c), duty = V/24·255 truncated: about −7 at θ = 0.05.
-            assert!((5..=8).contains(&step.duty.abs()), "duty {}", step.duty);
+            assert!((5..=8).contains(&r.duty.abs()), "duty {}", r.duty);
         }
     }
 }
 
 #[test]
-fn the_board_trait_reports_what_the_controller_decided() {
+fn the_board_reports_what_the_controller_decided() {
     let rig = Rig::seed();
     let config = controller_config(&rig, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let mut sil = SilBoard::new(config);
+    // Ticks at the recorded instants of a log: every 2 ms, micros() 2000·k.
+    let schedule = TickSchedule::At((0..51u64).map(|k| (k * 2_000_000, (k * 2000) as u32)).collect());
+    let mut sil = SilBoard::powered_up(config, schedule, 0);
     let mut direct = controllers::Controller::new(config);
     let mut sensors = Sensors::from_rig(&rig, &state(std::f64::consts::PI, 0.0), SensorMode::Encoders).unwrap();
-    let board: &mut dyn Board = &mut sil;
-    for k in 0..50u32 {
-        let inputs: controllers::BoardInputs = sensors.read(&state(std::f64::consts::PI, 0.0001 * k as f64)).into();
-        let a = board.step(inputs, k * 2000);
-        let b = direct.step(inputs, k * 2000);
-        assert_eq!((a.duty, a.mode, a.event, a.estimate, a.force_n), (b.duty, b.mode, b.event, b.estimate, b.force_n));
-        assert_eq!(a.mode, Mode::Homing);
+    let mut reference = sensors.clone();
+    for k in 0..50u64 {
+        let s = state(std::f64::consts::PI, 0.0001 * k as f64);
+        // A step with the tick and one without.
+        let out = advance(&mut sil, &mut sensors, s, k * 2_000_000);
+        assert!(advance(&mut sil, &mut sensors, s, k * 2_000_000 + 1_000_000).reports.is_empty());
+        let b = direct.step(reference.read(&s).into(), (k * 2000) as u32);
+        let [a] = out.reports.as_slice() else { panic!("{:?}", out.reports) };
+        assert_eq!((a.duty, a.mode, a.estimate, a.force_n), (b.duty, Some(b.mode), Some(b.estimate), b.force_n as f64));
+        assert_eq!(out.events.first().map(|e| e.1), b.event);
+        assert_eq!(a.mode, Some(Mode::Homing));
         assert_eq!(a.duty, 10, "homing drives toward the switch");
     }
-    // The switch closes: the supervisor backs off.
-    let inputs: controllers::BoardInputs = sensors.read(&state(std::f64::consts::PI, 0.461)).into();
-    assert!(inputs.limit_switch_pressed);
-    let step = sil.step(inputs, 200_000);
-    assert_eq!(step.mode, Mode::BackingOff);
-    assert_eq!(step.duty, -10);
+    // The switch closes: the supervisor backs off, and says so.
+    let out = advance(&mut sil, &mut sensors, state(std::f64::consts::PI, 0.461), 100_000_000);
+    let r = out.reports[0];
+    assert!(r.readings.unwrap().limit_switch_pressed);
+    assert_eq!((r.mode, r.duty), (Some(Mode::BackingOff), -10));
+    assert_eq!(out.events, vec![(100_000_000, controllers::Event::Transition { from: Mode::Homing, to: Mode::BackingOff })]);
 }

@@ -8,10 +8,12 @@
 use std::path::{Path, PathBuf};
 
 use model::Rig;
-use twin::cli::suite_cmd::{FirmwareElf, Verdict, run_suite};
-use twin::pil::{self, TrajectoryTrace};
+use controllers::firmware::StartMode;
+use twin::agreement::{self, TrajectoryTrace};
+use twin::scenario::PwmModel;
+use twin::suite::{SuiteOptions, Verdict, run_suite};
 use twin::scenario::Scenario;
-use twin::sim::{self, RunOutcome, RunSetup};
+use twin::sim::{self, RunOutcome, SimSetup};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -29,13 +31,13 @@ fn elf(name: &str) -> Option<PathBuf> {
     None
 }
 
-fn setup(scenario: &str) -> RunSetup {
+fn setup(scenario: &str) -> SimSetup {
     let path = repo().join("scenarios").join(scenario);
     let sc = Scenario::load(&path).unwrap();
-    sim::prepare(&sc, &path, &Rig::seed(), None).unwrap()
+    SimSetup::prepare(&sc, &path, &Rig::seed(), None).unwrap()
 }
 
-fn run_traced(setup: &RunSetup) -> (RunOutcome, TrajectoryTrace) {
+fn run_traced(setup: &SimSetup) -> (RunOutcome, TrajectoryTrace) {
     let mut trace = TrajectoryTrace::default();
     let o = sim::run(setup, &mut [&mut trace]).unwrap();
     (o, trace)
@@ -62,8 +64,8 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
     assert_eq!(p.missed_encoder_edges, 0, "cart {}, pendulum {}", p.missed_cart_edges, p.missed_pendulum_edges);
     // Sample instants: the compare-B tick, a few cycles of ISR and loop wake-up.
     assert!(p.sample_jitter_max_us <= 20, "{}", p.sample_jitter_max_us);
-    let (_, sil_trace) = run_traced(&RunSetup { pwm_pulses: true, ..sil.clone() });
-    let a = pil::agreement(&pil_trace, &sil_trace, "sil-pulses");
+    let (_, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
+    let a = agreement::agreement(&pil_trace, &sil_trace, "sil-pulses");
     assert!(a.within_tolerance, "{a:?}");
     // The limit cycle afterwards is the same size in both (its phase is not).
     let (pm, sm) = (&a.pil_after_catch, &a.sil_after_catch);
@@ -75,7 +77,7 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
 fn the_uart_log_of_a_pil_run_is_a_clean_firmware_log_from_reset() {
     let Some(balance) = elf("balance") else { return };
     let log = std::env::temp_dir().join(format!("twin-pil-uart-{}.log", std::process::id()));
-    let s = RunSetup { uart_log: Some(log.clone()), ..setup("balance-5deg.toml").with_firmware(&balance).unwrap() };
+    let s = setup("balance-5deg.toml").with_firmware(&balance).unwrap().with_uart_log(&log);
     let o = sim::run(&s, &mut []).unwrap();
     let bytes = std::fs::read(&log).unwrap();
     std::fs::remove_file(&log).ok();
@@ -112,7 +114,7 @@ fn a_firmware_with_k_of_the_wrong_sign_is_killed_by_the_angle_rule() {
     let o = sim::run(&s, &mut []).unwrap();
     assert!(!o.pass);
     assert_eq!(o.metrics.kill_reason.as_deref(), Some("angle"), "{:?}", o.events);
-    assert!(o.events.iter().any(|(_, e)| e.starts_with("KILLED (angle)")), "{:?}", o.events);
+    assert!(o.events.iter().any(|e| e.to_string().starts_with("KILLED (angle)")), "{:?}", o.events);
 }
 
 #[test]
@@ -123,9 +125,10 @@ fn the_start_up_sequence_runs_on_the_firmware_as_flashed() {
     assert!(o.pass, "{:?} {:?}", o.criteria, o.events);
     let order = ["homing", "backing_off", "centring", "waiting_still", "waiting_lift", "running"];
     let transitions: Vec<String> = order.windows(2).map(|w| format!("mode {} → {}", w[0], w[1])).collect();
-    let seen: Vec<&String> = o.events.iter().map(|(_, e)| e).filter(|e| e.starts_with("mode ")).collect();
+    let texts: Vec<String> = o.events.iter().map(|e| e.to_string()).collect();
+    let seen: Vec<&String> = texts.iter().filter(|e| e.starts_with("mode ")).collect();
     assert_eq!(seen, transitions.iter().collect::<Vec<_>>(), "the modes in order: {:?}", o.events);
-    assert!(!o.events.iter().any(|(_, e)| e.starts_with("KILLED")), "{:?}", o.events);
+    assert!(!o.events.iter().any(|e| e.is_kill()), "{:?}", o.events);
     let p = o.pil.as_ref().unwrap();
     assert_eq!(p.start_mode, "homing");
     // Every mode's step, the stillness check's included, within the latency budget.
@@ -138,6 +141,8 @@ fn a_scenario_and_a_firmware_that_start_differently_are_refused_with_the_reason(
     let Some(startup) = elf("startup") else { return };
     let s = setup("balance-5deg.toml").with_firmware(&startup).unwrap();
     let e = sim::run(&s, &mut []).unwrap_err();
+    assert_eq!(e.exit_code(), 2, "{e}");
+    let e = e.to_string();
     assert!(e.contains("starts in RUNNING") && e.contains("start-running"), "{e}");
 }
 
@@ -149,8 +154,10 @@ fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
     for f in ["balance-5deg.toml", "kill-angle.toml"] {
         std::fs::copy(repo().join("scenarios").join(f), dir.join(f)).unwrap();
     }
-    let fw = [FirmwareElf { path: wrong.clone(), starts_running: true }, FirmwareElf { path: startup.clone(), starts_running: false }];
-    let entries = run_suite(&dir, &Rig::seed(), None, None, Some(2), &fw).unwrap();
+    let fw = twin::suite::probe_firmware(&[wrong.clone(), startup.clone()]).unwrap();
+    assert_eq!(fw.iter().map(|f| f.start).collect::<Vec<_>>(), [StartMode::Running, StartMode::Homing]);
+    let rig = Rig::seed();
+    let entries = run_suite(&dir, &SuiteOptions { rig: &rig, gains: None, rrd_dir: None, firmware: &fw }, 2).unwrap();
     // The CLI's exit codes: a skipped scenario is not a failure; a failed one is.
     let d = dir.to_str().unwrap();
     if let Some(balance) = elf("balance") {
@@ -171,7 +178,7 @@ fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
         _ => panic!("balance-5deg must run on the wrong-sign firmware"),
     }
     match &by_name("kill-angle").result {
-        Verdict::Skipped(why) => assert!(why.contains("own gains"), "{why}"),
+        Verdict::Skipped(why) => assert!(why.contains("are not the gains of the run"), "{why}"),
         _ => panic!("kill-angle sets K = 0: no firmware has those gains"),
     }
 }
@@ -226,7 +233,7 @@ fn validation_on_the_firmware_is_deterministic_whatever_the_threads_and_checks_i
     let o = twin(&["validate", "--runs", "2", "--firmware", wrong.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("are not the K under validation") && err.contains("FIRMWARE_GAINS"), "{err}");
+    assert!(err.contains("are not the gains of the run") && err.contains("K under validation") && err.contains("FIRMWARE_GAINS"), "{err}");
     // With the gains it was built with, it runs — and the campaign says not safe.
     let gains = repo().join("firmware-avr/target/pil/wrong-sign-gains.toml");
     let json = dir.join("wrong.json");

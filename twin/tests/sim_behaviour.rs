@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use controllers::{Gains, StateEstimate};
 use model::Rig;
 use twin::scenario::{DEFAULT_SCENARIO, Scenario};
-use twin::sim::{self, Observer, RunOutcome, RunSetup, Sample};
+use twin::sim::{self, Observer, RunOutcome, SimSetup, Sample};
 
 fn scenario_file(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name)
@@ -23,13 +23,13 @@ impl Observer for Trace {
     fn sample(&mut self, s: &Sample) {
         self.samples.push(*s);
     }
-    fn event(&mut self, t_s: f64, text: &str) {
-        self.events.push((t_s, text.to_string()));
+    fn event(&mut self, e: &twin::sim::SimEvent) {
+        self.events.push((e.t_s, e.to_string()));
     }
 }
 
-fn run(sc: &Scenario, path: &Path) -> (RunSetup, RunOutcome, Trace) {
-    let setup = sim::prepare(sc, path, &Rig::seed(), None).unwrap_or_else(|e| panic!("{e}"));
+fn run(sc: &Scenario, path: &Path) -> (SimSetup, RunOutcome, Trace) {
+    let setup = SimSetup::prepare(sc, path, &Rig::seed(), None).unwrap_or_else(|e| panic!("{e}"));
     let mut trace = Trace::default();
     let out = sim::run(&setup, &mut [&mut trace]).unwrap_or_else(|e| panic!("{e}"));
     (setup, out, trace)
@@ -66,7 +66,7 @@ fn check_kill(file: &str, reason: &str) {
     assert_eq!(out.metrics.kill_reason.as_deref(), Some(reason), "{file}: {:?}", out.events);
     assert!(out.pass, "{file}: {:?}", out.criteria);
     let killed_at = out.metrics.killed_at_s.unwrap();
-    assert!(out.events.iter().any(|(_, e)| e.contains(&format!("KILLED ({reason})"))), "{file}: {:?}", out.events);
+    assert!(out.events.iter().any(|e| e.to_string().contains(&format!("KILLED ({reason})"))), "{file}: {:?}", out.events);
     // The motor is off for good once the kill has gone through the latency.
     let off_from = killed_at + setup.latency_s + setup.physics_dt_s + 1e-9;
     assert!(trace.samples.iter().filter(|s| s.t_s > off_from).all(|s| s.duty == 0), "{file}");
@@ -106,7 +106,8 @@ fn the_start_up_sequence_reaches_running_and_balances() {
     let sc = Scenario::load(&path).unwrap();
     let (_, out, trace) = run(&sc, &path);
     assert!(out.pass, "{:?}", out.criteria);
-    let modes: Vec<&str> = out.events.iter().filter_map(|(_, e)| e.strip_prefix("mode ")).collect();
+    let texts: Vec<String> = out.events.iter().map(|e| e.to_string()).collect();
+    let modes: Vec<&str> = texts.iter().filter_map(|e| e.strip_prefix("mode ")).collect();
     assert_eq!(
         modes,
         ["homing → backing_off", "backing_off → centring", "centring → waiting_still", "waiting_still → waiting_lift", "waiting_lift → running"],
@@ -167,14 +168,14 @@ fn gains_designed_for_another_rig_give_a_warning() {
     let (_, text) = seed.default_gains.clone().expect("the seed rig names its gains");
     let mut g = controllers::design::GainsFile::from_toml_str(&text, "seed gains").unwrap();
     let other = seed.overridden("pendulum_mass_kg", 0.1).unwrap().overridden("cart_mass_kg", 0.2).unwrap();
-    g.rig = twin::gains::rig_stamp(&other);
+    g.rig = controllers::design::rig_stamp(&other);
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("sim_behaviour_other_rig");
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("other-rig-gains.toml");
     std::fs::write(&file, g.to_toml_string().unwrap()).unwrap();
 
     let sc = default_scenario();
-    let setup = sim::prepare(&sc, Path::new("default.toml"), &seed, Some(&file)).unwrap();
+    let setup = SimSetup::prepare(&sc, Path::new("default.toml"), &seed, Some(&file)).unwrap();
     assert_eq!(setup.k, Some(g.k));
     assert_eq!(setup.gains_source, file.display().to_string());
     assert_eq!(setup.warnings.len(), 1, "{:?}", setup.warnings);
@@ -184,18 +185,18 @@ fn gains_designed_for_another_rig_give_a_warning() {
     // The same file named by the scenario (relative to it) warns the same way.
     let mut sc = default_scenario();
     sc.controller.gains = Some(PathBuf::from("other-rig-gains.toml"));
-    let setup = sim::prepare(&sc, &dir.join("scenario.toml"), &seed, None).unwrap();
+    let setup = SimSetup::prepare(&sc, &dir.join("scenario.toml"), &seed, None).unwrap();
     assert_eq!(setup.k, Some(g.k));
     assert!(setup.warnings.iter().any(|w| w.contains("pendulum_mass_kg 0.1 vs 0.066")), "{:?}", setup.warnings);
 
     // The rig's own gains: no warning.
-    let setup = sim::prepare(&default_scenario(), Path::new("default.toml"), &seed, None).unwrap();
+    let setup = SimSetup::prepare(&default_scenario(), Path::new("default.toml"), &seed, None).unwrap();
     assert!(setup.warnings.is_empty(), "{:?}", setup.warnings);
 }
 
 /// Ideal sensors (the controller sees the true θ, no quantisation) and the
 /// motor: what duty does the first tick command from `theta`?
-fn first_tick(theta: f64) -> (RunSetup, Sample, f32, i16) {
+fn first_tick(theta: f64) -> (SimSetup, Sample, f32, i16) {
     let text = format!(
         "name = \"dead band\"\nduration_s = 0.02\n[initial]\ntheta_rad = {theta}\n[plant]\nactuator = \"motor\"\n\
          [controller]\nkind = \"lqr\"\n[sensors]\nkind = \"ideal\"\n"

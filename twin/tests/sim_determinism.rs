@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use model::Rig;
 use twin::scenario::Scenario;
-use twin::sim::{self, Observer, RunOutcome, Sample};
+use twin::sim::{self, Observer, RunOutcome, Sample, SimSetup};
 
 fn scenario_file(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("scenarios").join(name)
@@ -40,13 +40,13 @@ impl Observer for Bits {
             s.limit_switch as u64,
         ]);
     }
-    fn event(&mut self, t_s: f64, text: &str) {
-        self.events.push((t_s.to_bits(), text.to_string()));
+    fn event(&mut self, e: &twin::sim::SimEvent) {
+        self.events.push((e.t_s.to_bits(), e.to_string()));
     }
 }
 
 fn run_bits(scenario: &Scenario, path: &Path) -> (Bits, RunOutcome) {
-    let setup = sim::prepare(scenario, path, &Rig::seed(), None).expect("prepares");
+    let setup = SimSetup::prepare(scenario, path, &Rig::seed(), None).expect("prepares");
     let mut bits = Bits::default();
     let outcome = sim::run(&setup, &mut [&mut bits]).expect("runs");
     (bits, outcome)

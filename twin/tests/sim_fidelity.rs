@@ -10,7 +10,7 @@ use std::path::Path;
 
 use model::Rig;
 use twin::scenario::{Engine, Scenario};
-use twin::sim::{self, Observer, RunSetup, Sample};
+use twin::sim::{self, Observer, SimSetup, Sample};
 
 #[derive(Default)]
 struct Trace(Vec<Sample>);
@@ -20,11 +20,11 @@ impl Observer for Trace {
     }
 }
 
-fn run(text: &str, engine: Engine) -> (RunSetup, Vec<Sample>) {
+fn run(text: &str, engine: Engine) -> (SimSetup, Vec<Sample>) {
     let path = Path::new("fidelity.toml");
     let mut sc = Scenario::parse(path, text).unwrap();
     sc.plant.engine = engine;
-    let setup = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
+    let setup = SimSetup::prepare(&sc, path, &Rig::seed(), None).unwrap();
     let mut trace = Trace::default();
     let out = sim::run(&setup, &mut [&mut trace]).unwrap();
     assert_eq!(out.steps as usize, trace.0.len());

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use model::Rig;
 use twin::scenario::{Scenario, ScenarioError};
-use twin::sim::{self, Observer, Sample};
+use twin::sim::{self, Observer, Sample, SimSetup};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -120,15 +120,15 @@ fn a_motor_scenario_on_a_bare_urdf_says_it_needs_the_hardware_profile() {
     assert!(rig.hardware.is_none());
     let path = Path::new("motor-on-urdf.toml");
     let sc = Scenario::parse(path, "name = \"m\"\nduration_s = 1.0\n[plant]\nactuator = \"motor\"\n[controller]\nkind = \"lqr\"\nk = [1.0, 1.0, 1.0, 1.0]\n[sensors]\nkind = \"ideal\"\n").unwrap();
-    let e = sim::prepare(&sc, path, &rig, None).expect_err("a motor needs the hardware profile");
+    let e = SimSetup::prepare(&sc, path, &rig, None).expect_err("a motor needs the hardware profile").to_string();
     assert!(e.contains("motor-on-urdf.toml") && e.contains("actuator = \"motor\"") && e.contains("hardware profile"), "{e}");
     // Encoders need it too.
     let sc = Scenario::parse(path, "name = \"m\"\nduration_s = 1.0\n[plant]\nactuator = \"ideal-force\"\n[controller]\nk = [1.0, 1.0, 1.0, 1.0]\n").unwrap();
-    let e = sim::prepare(&sc, path, &rig, None).expect_err("encoders need the hardware profile");
+    let e = SimSetup::prepare(&sc, path, &rig, None).expect_err("encoders need the hardware profile").to_string();
     assert!(e.contains("encoders") && e.contains("hardware profile"), "{e}");
     // And an LQR without any gains on a bare URDF says where gains come from.
     let sc = Scenario::parse(path, "name = \"m\"\nduration_s = 1.0\n[plant]\nactuator = \"ideal-force\"\n[sensors]\nkind = \"ideal\"\n").unwrap();
-    let e = sim::prepare(&sc, path, &rig, None).expect_err("no gains anywhere");
+    let e = SimSetup::prepare(&sc, path, &rig, None).expect_err("no gains anywhere").to_string();
     assert!(e.contains("needs gains") && e.contains("--gains"), "{e}");
 }
 
@@ -147,7 +147,7 @@ fn periods_and_latencies_off_the_physics_grid_run_at_their_own_times() {
          physics_dt_s = {dt}\nsolver_iterations = {iterations}\n[controller]\nk = [9.58986, 2.10880, -1.0, -1.61837]\nperiod_s = 0.0025\nlatency_s = 0.0013\n[sensors]\nkind = \"ideal\"\n");
     let run = |dt: f64, it: usize| {
         let sc = Scenario::parse(path, &text(dt, it)).unwrap();
-        let setup = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
+        let setup = SimSetup::prepare(&sc, path, &Rig::seed(), None).unwrap();
         assert_eq!(setup.control_period_s, 0.0025);
         assert_eq!(setup.latency_s, 0.0013);
         let mut trace = Trace::default();
@@ -163,7 +163,7 @@ fn periods_and_latencies_off_the_physics_grid_run_at_their_own_times() {
     println!("coarse vs fine: {worst:.3e} rad");
     let no_latency = {
         let sc = Scenario::parse(path, &text(0.001, 4).replace("latency_s = 0.0013", "latency_s = 0.0")).unwrap();
-        let setup = sim::prepare(&sc, path, &Rig::seed(), None).unwrap();
+        let setup = SimSetup::prepare(&sc, path, &Rig::seed(), None).unwrap();
         let mut trace = Trace::default();
         sim::run(&setup, &mut [&mut trace]).unwrap();
         trace.0
@@ -172,7 +172,7 @@ fn periods_and_latencies_off_the_physics_grid_run_at_their_own_times() {
     assert!(shift > 5.0 * worst, "1.3 ms of latency moves θ by {shift} rad, the grid error is {worst}");
     // The default physics step is the chosen accuracy: 1 ms × 4 iterations.
     let sc = Scenario::parse(Path::new("d.toml"), twin::scenario::DEFAULT_SCENARIO).unwrap();
-    let s = sim::prepare(&sc, Path::new("d.toml"), &Rig::seed(), None).unwrap();
+    let s = SimSetup::prepare(&sc, Path::new("d.toml"), &Rig::seed(), None).unwrap();
     assert_eq!(s.latency_s, 0.0005);
     assert_eq!(s.control_period_s, 0.002);
     assert_eq!((s.physics_dt_s, s.solver_iterations), (0.001, 4));
@@ -194,7 +194,7 @@ fn a_bare_urdf_with_ideal_force_ideal_sensors_and_inline_k_balances_from_5_degre
                 [plant]\nactuator = \"ideal-force\"\n[controller]\nkind = \"lqr\"\nk = [9.58986, 2.10880, -1.0, -1.61837]\n\
                 [sensors]\nkind = \"ideal\"\n[criteria]\nmax_abs_theta_rad = 0.1\nmax_abs_x_m = 0.3\nsettle_time_s = 8.0\nsettle_band_x_m = 0.07\n";
     let sc = Scenario::parse(path, text).unwrap();
-    let setup = sim::prepare(&sc, path, &rig, None).unwrap();
+    let setup = SimSetup::prepare(&sc, path, &rig, None).unwrap();
     assert!(setup.config.is_none());
     assert_eq!(setup.gains_source, "inline k");
     // No rig period: the controller acts every physics step.

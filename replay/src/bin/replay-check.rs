@@ -53,7 +53,7 @@ fn main() -> ExitCode {
     let mut failures: Vec<String> = Vec::new();
     match &s.header {
         Some(h) => println!(
-            "header: proto {} fw {} rig {} (fingerprint {}) gains {:08x} period {} us latency {} us baud {} start {} reset flags {}",
+            "header: proto {} fw {} rig {} (fingerprint {}) gains {} period {} us latency {} us baud {} start {} reset flags {}",
             h.protocol, h.firmware, h.rig_id, h.rig_fingerprint, h.gains_hash, h.period_us, h.latency_us, h.baud,
             h.start_mode.as_str(), h.reset_flags),
         None => failures.push("no valid header line".to_string()),

@@ -7,13 +7,16 @@
 //! - `replay check FILE`: stream a firmware log and report its damage.
 //! - `replay capture --port DEV --baud B --out FILE`: record a serial port.
 //!
-//! Exit codes: 0 fine, 1 a threshold exceeded, 2 bad input.
+//! Exit codes: 0 fine, 1 a threshold exceeded, 2 bad input, 3 the run
+//! itself failed (the twin diverged, an output could not be written).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use model::Rig;
+use replay::ReplayError;
+use twin::cli::RigArgs;
 use replay::csvlog::{Column, CsvMapping, MappingFile, StepStart, read_csv};
 use replay::fwlog::{SegmentChoice, read_firmware_log};
 use replay::output::{json_summary, write_csv, write_rrd};
@@ -118,9 +121,8 @@ struct RunArgs {
     /// CSV delimiter: one character, `tab` or `whitespace`.
     #[arg(long)]
     delimiter: Option<String>,
-    /// The rig directory (rig.toml + URDF); default the embedded seed rig.
-    #[arg(long)]
-    rig: Option<PathBuf>,
+    #[command(flatten)]
+    rig: RigArgs,
     /// Firmware log segment (0-based, one per header); default the longest.
     #[arg(long)]
     segment: Option<usize>,
@@ -168,33 +170,29 @@ struct RunArgs {
     quiet: bool,
 }
 
-fn bad(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("replay: {msg}");
-    ExitCode::from(2)
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         Cmd::Run(a) => run(a),
         Cmd::Check { file, first_lines, json } => check(&file, first_lines, json.as_deref()),
         Cmd::Capture { port, baud, out, duration, quiet } => capture(port, baud, out, duration, quiet),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("replay: {e}");
+            ExitCode::from(e.exit_code())
+        }
     }
 }
 
-fn open(path: &Path) -> Result<std::fs::File, String> {
-    std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))
+fn open(path: &Path) -> Result<std::fs::File, ReplayError> {
+    std::fs::File::open(path).map_err(|e| ReplayError::Log(format!("{}: cannot read: {e}", path.display())))
 }
 
-fn check(file: &Path, first_lines: usize, json_out: Option<&Path>) -> ExitCode {
-    let f = match open(file) {
-        Ok(f) => f,
-        Err(e) => return bad(e),
-    };
-    let a = match read_log(std::io::BufReader::new(f), first_lines, |_| {}) {
-        Ok(a) => a,
-        Err(e) => return bad(format!("{}: {e}", file.display())),
-    };
+fn check(file: &Path, first_lines: usize, json_out: Option<&Path>) -> Result<ExitCode, ReplayError> {
+    let f = open(file)?;
+    let a = read_log(std::io::BufReader::new(f), first_lines, |_| {}).map_err(|e| ReplayError::Log(format!("{}: {e}", file.display())))?;
     println!("{}: {} lines, {} records, {} events, {} segments", file.display(), a.lines, a.records, a.events, a.segments.len());
     for s in &a.segments {
         println!(
@@ -208,47 +206,43 @@ fn check(file: &Path, first_lines: usize, json_out: Option<&Path>) -> ExitCode {
     let total = a.damage.total_damage();
     if let Some(p) = json_out {
         let v = json!({ "lines": a.lines, "records": a.records, "events": a.events, "segments": a.segments, "damage": a.damage, "damage_total": total });
-        if let Err(e) = std::fs::write(p, serde_json::to_string_pretty(&v).unwrap_or_default()) {
-            return bad(format!("{}: {e}", p.display()));
-        }
+        write_json(p, &v)?;
     }
     if a.segments.is_empty() {
         eprintln!("replay check: no header: not a firmware telemetry log");
-        return ExitCode::from(1);
+        return Ok(ExitCode::from(1));
     }
     println!("damage total: {total}");
-    if total > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
+    Ok(if total > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
 }
 
-fn load_rig(dir: Option<&Path>) -> Result<Rig, String> {
-    match dir {
-        Some(d) => Rig::load_dir(d).map_err(|e| e.to_string()),
-        None => Ok(Rig::seed()),
-    }
+fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), ReplayError> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| ReplayError::io(path, e))?;
+    std::fs::write(path, text + "\n").map_err(|e| ReplayError::io(path, e))
 }
 
-fn csv_mapping(a: &RunArgs, rig: &Rig) -> Result<CsvMapping, String> {
+fn csv_mapping(a: &RunArgs, rig: &Rig) -> Result<CsvMapping, ReplayError> {
     let h = rig.hardware.as_ref();
     let r = h.map_or(0.0, |h| h.transmission.pulley_radius_m.value);
     let cpr = h.map_or(1024.0, |h| h.cart_encoder.counts_per_rev.value);
     let ppr = h.map_or(1024.0, |h| h.pendulum_encoder.counts_per_rev.value);
     let mut m = CsvMapping::new(Vec::new(), r, cpr, ppr);
     if let Some(p) = &a.mapping {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let f: MappingFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
-        m.apply_file(&f).map_err(|e| format!("{}: {e}", p.display()))?;
+        let text = std::fs::read_to_string(p).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", p.display())))?;
+        let f = MappingFile::parse(&text, p)?;
+        m.apply_file(&f).map_err(|e| ReplayError::Input(format!("{}: {e}", p.display())))?;
     }
     if let Some(c) = &a.columns {
-        m.columns = Column::parse_list(c).map_err(|e| format!("--columns: {e}"))?;
+        m.columns = Column::parse_list(c).map_err(|e| ReplayError::Input(format!("--columns: {e}")))?;
     }
     if m.columns.is_empty() {
-        return Err("a CSV log needs --columns (or a --mapping file with columns)".into());
+        return Err(ReplayError::Input("a CSV log needs --columns (or a --mapping file with columns)".into()));
     }
     if a.duty.is_some() {
         m.duty = a.duty;
     }
     if let Some(s) = &a.step_start {
-        m.step_start = StepStart::parse(s).map_err(|e| format!("--step-start: {e}"))?;
+        m.step_start = StepStart::parse(s).map_err(|e| ReplayError::Input(format!("--step-start: {e}")))?;
     }
     if let Some(v) = a.x_sign {
         m.x_sign = v;
@@ -275,41 +269,27 @@ fn csv_mapping(a: &RunArgs, rig: &Rig) -> Result<CsvMapping, String> {
     Ok(m)
 }
 
-fn run(a: RunArgs) -> ExitCode {
-    let rig = match load_rig(a.rig.as_deref()) {
-        Ok(r) => r,
-        Err(e) => return bad(e),
-    };
+fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
+    let rig = a.rig.load()?;
     let format = match a.format {
         Format::Auto if a.file.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) => Format::Csv,
         Format::Auto => Format::Firmware,
         f => f,
     };
     let source = a.file.display().to_string();
-    let f = match open(&a.file) {
-        Ok(f) => f,
-        Err(e) => return bad(e),
-    };
+    let f = open(&a.file)?;
     let (trace, segments): (_, Vec<SegmentInfo>) = match format {
         Format::Csv => {
-            let m = match csv_mapping(&a, &rig) {
-                Ok(m) => m,
-                Err(e) => return bad(e),
-            };
-            match read_csv(f, &m, &source, a.first_lines) {
-                Ok(t) => (t, Vec::new()),
-                Err(e) => return bad(e),
-            }
+            let m = csv_mapping(&a, &rig)?;
+            (read_csv(f, &m, &source, a.first_lines)?, Vec::new())
         }
         _ => {
             if a.columns.is_some() || a.duty.is_some() {
-                return bad("--columns and --duty are for CSV logs: add --format csv");
+                return Err(ReplayError::Input("--columns and --duty are for CSV logs: add --format csv".into()));
             }
             let choice = a.segment.map_or(SegmentChoice::Longest, SegmentChoice::Index);
-            match read_firmware_log(f, &rig, &source, choice, a.first_lines) {
-                Ok((t, an)) => (t, an.segments),
-                Err(e) => return bad(e),
-            }
+            let (t, an) = read_firmware_log(f, &rig, &source, choice, a.first_lines)?;
+            (t, an.segments)
         }
     };
     let opts = ReplayOptions {
@@ -329,10 +309,7 @@ fn run(a: RunArgs) -> ExitCode {
         },
         ..ReplayOptions::default()
     };
-    let r = match replay(&trace, &rig, &opts) {
-        Ok(r) => r,
-        Err(e) => return bad(e),
-    };
+    let r = replay(&trace, &rig, &opts)?;
 
     let mut failures = Vec::new();
     if let Some(m) = a.max_rmse_x
@@ -377,22 +354,15 @@ fn run(a: RunArgs) -> ExitCode {
         eprintln!("replay: FAIL: {f}");
     }
     if let Some(p) = &a.json {
-        let v = json_summary(&trace, &r, &rig, &segments, &thresholds, pass, &failures);
-        if let Err(e) = std::fs::write(p, serde_json::to_string_pretty(&v).unwrap_or_default() + "\n") {
-            return bad(format!("{}: {e}", p.display()));
-        }
+        write_json(p, &json_summary(&trace, &r, &rig, &segments, &thresholds, pass, &failures))?;
     }
-    if let Some(p) = &a.csv
-        && let Err(e) = write_csv(p, &r)
-    {
-        return bad(e);
+    if let Some(p) = &a.csv {
+        write_csv(p, &r)?;
     }
-    if let Some(p) = &a.rrd
-        && let Err(e) = write_rrd(p, &trace, &r)
-    {
-        return bad(e);
+    if let Some(p) = &a.rrd {
+        write_rrd(p, &trace, &r)?;
     }
-    if pass { ExitCode::SUCCESS } else { ExitCode::from(1) }
+    Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 fn fmt_opt(v: Option<f64>, scale: f64, unit: &str) -> String {
@@ -437,15 +407,11 @@ fn print_report(trace: &replay::trace::Trace, r: &replay::run::Replay) {
     }
 }
 
-fn capture(port: String, baud: u32, out: PathBuf, duration: Option<f64>, quiet: bool) -> ExitCode {
-    replay::serial::install_stop_handler();
+fn capture(port: String, baud: u32, out: PathBuf, duration: Option<f64>, quiet: bool) -> Result<ExitCode, ReplayError> {
+    replay::serial::install_stop_handler()?;
     let opts = replay::serial::CaptureOptions { port, baud, out: out.clone(), duration_s: duration, live: !quiet };
-    match replay::serial::capture(&opts) {
-        Ok(s) => {
-            eprintln!("{}", s.line(if s.seconds > 0.0 { s.records as f64 / s.seconds } else { 0.0 }));
-            eprintln!("capture: stopped by {}; {} written", s.stopped_by, out.display());
-            ExitCode::SUCCESS
-        }
-        Err(e) => bad(e),
-    }
+    let s = replay::serial::capture(&opts)?;
+    eprintln!("{}", s.line(if s.seconds > 0.0 { s.records as f64 / s.seconds } else { 0.0 }));
+    eprintln!("capture: stopped by {}; {} written", s.stopped_by, out.display());
+    Ok(ExitCode::SUCCESS)
 }

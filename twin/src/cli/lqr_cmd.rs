@@ -10,7 +10,8 @@ use nalgebra::DMatrix;
 use serde_json::json;
 
 use super::RigArgs;
-use crate::gains::rig_stamp;
+use crate::error::TwinError;
+use controllers::design::rig_stamp;
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -85,7 +86,7 @@ fn parse_period(s: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{v}: expected a period > 0 s")) }
 }
 
-pub fn run(args: &LqrArgs) -> Result<ExitCode, String> {
+pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
     let rig = args.rig.load()?;
     let method: Method = args.method.into();
     let period_s = match method {
@@ -93,7 +94,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, String> {
         _ => Some(match args.period {
             Some(p) => p,
             None => rig.hardware.as_ref().map(|h| h.control.period_s.value).ok_or_else(|| {
-                format!("--method {} needs --period S: this rig has no hardware profile to take the control period from", method.name())
+                TwinError::Input(format!("--method {} needs --period S: this rig has no hardware profile to take the control period from", method.name()))
             })?,
         }),
     };
@@ -102,7 +103,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, String> {
     let b = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
     let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&args.q.0));
     let r = DMatrix::from_element(1, 1, args.r);
-    let d = design::design(method, &a, &b, &q, &r, period_s).map_err(|e| format!("LQR design failed: {e}"))?;
+    let d = design::design(method, &a, &b, &q, &r, period_s)?;
     let k = d.k_row();
     let k4 = [k[0], k[1], k[2], k[3]];
 
@@ -116,12 +117,12 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, String> {
             designed_with: format!("twin lqr {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
         };
-        let text = file.to_toml_string().map_err(|e| e.to_string())?;
+        let text = file.to_toml_string().map_err(|e| TwinError::io(path, e))?;
         let header = format!(
             "# LQR gains for rig '{}', written by `twin lqr`. F = -K (theta, theta_dot, x - x_ref, x_dot).\n",
             rig.id
         );
-        std::fs::write(path, header + &text).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        std::fs::write(path, header + &text).map_err(|e| TwinError::io(path, format!("cannot write: {e}")))?;
     }
 
     if args.json {
@@ -137,7 +138,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, String> {
             "rig": rig.id,
             "fingerprint": rig.fingerprint(),
         });
-        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?);
+        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| TwinError::Input(e.to_string()))?);
     } else {
         println!("LQR for rig {} — method {}{}", rig.id, method.name(), match d.period_s {
             Some(t) => format!(", period {t} s"),

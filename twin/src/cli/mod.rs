@@ -1,10 +1,13 @@
-//! Subcommands of `twin`.
+//! `twin`'s command line: each subcommand parses its flags, calls the
+//! library with values, and prints. Exit codes: [`crate::error`].
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 use model::Rig;
+
+use crate::error::TwinError;
 
 pub mod lqr_cmd;
 pub mod model_cmd;
@@ -27,7 +30,7 @@ pub enum Command {
     /// Design LQR gains (continuous, discrete or sampled-data) and write a gains file.
     Lqr(lqr_cmd::LqrArgs),
     /// Run one scenario headless and check its pass criteria (exit 0 pass,
-    /// 1 a criterion failed, 2 bad input).
+    /// 1 a criterion failed, 2 bad input, 3 the run itself failed).
     Run(run_cmd::RunArgs),
     /// Run every scenario in a folder in parallel: a table, JUnit XML, and a
     /// non-zero exit code if any fails.
@@ -61,10 +64,10 @@ fn parse_gravity(s: &str) -> Result<f64, String> {
 }
 
 impl RigArgs {
-    pub fn load(&self) -> Result<Rig, String> {
+    pub fn load(&self) -> Result<Rig, TwinError> {
         let rig = match (&self.rig, &self.urdf) {
-            (Some(dir), _) => Rig::load_dir(dir).map_err(|e| e.to_string())?,
-            (None, Some(file)) => Rig::from_urdf_file(file, model::rig::STANDARD_GRAVITY_M_S2).map_err(|e| e.to_string())?,
+            (Some(dir), _) => Rig::load_dir(dir)?,
+            (None, Some(file)) => Rig::from_urdf_file(file, model::rig::STANDARD_GRAVITY_M_S2)?,
             (None, None) => Rig::seed(),
         };
         Ok(match self.gravity {
@@ -74,7 +77,7 @@ impl RigArgs {
     }
 }
 
-pub fn run(cli: Cli) -> Result<ExitCode, String> {
+pub fn run(cli: Cli) -> Result<ExitCode, TwinError> {
     match cli.command {
         Command::Model(a) => model_cmd::run(&a),
         Command::Lqr(a) => lqr_cmd::run(&a),

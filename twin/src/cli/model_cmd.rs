@@ -8,6 +8,7 @@ use model::Rig;
 use serde_json::json;
 
 use super::RigArgs;
+use crate::error::TwinError;
 
 #[derive(Args, Debug)]
 pub struct ModelArgs {
@@ -18,7 +19,7 @@ pub struct ModelArgs {
     pub json: bool,
 }
 
-pub fn run(args: &ModelArgs) -> Result<ExitCode, String> {
+pub fn run(args: &ModelArgs) -> Result<ExitCode, TwinError> {
     let rig = args.rig.load()?;
     let plant = rig.plant();
     let upright = linear::linearise(&plant, Equilibrium::Upright);
@@ -26,7 +27,7 @@ pub fn run(args: &ModelArgs) -> Result<ExitCode, String> {
     let hanging = linear::linearise(&plant, Equilibrium::Hanging);
     let an_hanging = linear::analyse(&hanging);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&rig, &upright, &an, &an_hanging)).map_err(|e| e.to_string())?);
+        println!("{}", serde_json::to_string_pretty(&to_json(&rig, &upright, &an, &an_hanging)).map_err(|e| TwinError::Input(e.to_string()))?);
     } else {
         print_human(&rig, &upright, &an, &an_hanging);
     }

@@ -1,20 +1,17 @@
 //! `twin run`: one scenario, headless.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
 
 use super::RigArgs;
-use crate::output::{CsvWriter, print_summary, summary_json};
-use crate::scenario::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_NAME, Scenario};
+use crate::agreement::{Agreement, TrajectoryTrace, agreement};
+use crate::error::TwinError;
+use crate::output::{CsvWriter, print_agreement, print_summary, summary_json};
 use crate::record::Recorder;
-use crate::sim::{self, Observer, RunSetup};
-
-/// Recording rows at the control rate: every control period's worth of physics steps.
-pub fn record_every(setup: &RunSetup) -> u64 {
-    ((setup.control_period_s / setup.physics_dt_s).round() as u64).max(1)
-}
+use crate::scenario::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_NAME, PwmModel, Scenario};
+use crate::sim::{self, Observer, SimSetup};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -54,24 +51,27 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
+pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
     let (scenario, path) = match &args.scenario {
-        Some(p) => (Scenario::load(p).map_err(|e| e.to_string())?, p.clone()),
-        None => (
-            Scenario::parse(std::path::Path::new(DEFAULT_SCENARIO_NAME), DEFAULT_SCENARIO).map_err(|e| e.to_string())?,
-            PathBuf::from(DEFAULT_SCENARIO_NAME),
-        ),
+        Some(p) => (Scenario::load(p)?, p.clone()),
+        None => (Scenario::parse(Path::new(DEFAULT_SCENARIO_NAME), DEFAULT_SCENARIO)?, PathBuf::from(DEFAULT_SCENARIO_NAME)),
     };
     let rig = args.rig.load()?;
-    let sil_setup = sim::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
+    let sil_setup = SimSetup::prepare(&scenario, &path, &rig, args.gains.as_deref())?;
     let setup = match &args.firmware {
-        Some(elf) => RunSetup { uart_log: args.uart_log.clone(), ..sil_setup.clone().with_firmware(elf)? },
+        Some(elf) => {
+            let s = sil_setup.clone().with_firmware(elf)?;
+            match &args.uart_log {
+                Some(log) => s.with_uart_log(log),
+                None => s,
+            }
+        }
         None => sil_setup.clone(),
     };
     let every = match args.rrd_period {
         Some(p) if p.is_finite() && p > 0.0 => ((p / setup.physics_dt_s).round() as u64).max(1),
-        Some(p) => return Err(format!("--rrd-period {p}: expected a period > 0 s")),
-        None => record_every(&setup),
+        Some(p) => return Err(TwinError::Input(format!("--rrd-period {p}: expected a period > 0 s"))),
+        None => setup.record_every(),
     };
     let mut recorder = match (&args.rrd, args.spawn) {
         (Some(p), _) => Some(Recorder::create(p, &setup.rig, &scenario.name, every)?),
@@ -82,7 +82,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         Some(p) => Some(CsvWriter::create(p, scenario.output.csv_period_s)?),
         None => None,
     };
-    let mut trace = crate::pil::TrajectoryTrace::default();
+    let pil = args.firmware.is_some();
+    let mut trace = TrajectoryTrace::default();
     let outcome = {
         let mut observers: Vec<&mut dyn Observer> = Vec::new();
         if let Some(c) = csv.as_mut() {
@@ -91,35 +92,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
         if let Some(r) = recorder.as_mut() {
             observers.push(r);
         }
-        if setup.firmware.is_some() {
+        if pil {
             observers.push(&mut trace);
         }
         sim::run(&setup, &mut observers)?
     };
-    // PIL: the same scenario with the controllers crate run natively, on
-    // the same pulse train (like for like) and on the averaged duty.
-    // Only a firmware with the rig's gains can be compared with SIL on them.
-    let rig_hash = sil_setup.config.map(|c| format!("{:08x}", controllers::telemetry::gains_hash(&c.gains.k)));
-    let mut not_compared = None;
-    let comparable = match (&outcome.pil, &rig_hash) {
-        (Some(p), Some(h)) if &p.gains_hash != h => {
-            not_compared = Some(format!("the firmware's gains (hash {}) are not the gains SIL runs (hash {h}, {})", p.gains_hash, sil_setup.gains_source));
-            false
-        }
-        (Some(_), _) => true,
-        _ => false,
-    };
-    let agreement = if comparable {
-        let mut against = Vec::new();
-        for pulses in [true, false] {
-            let mut sil_trace = crate::pil::TrajectoryTrace::default();
-            let sil = RunSetup { pwm_pulses: pulses, ..sil_setup.clone() };
-            sim::run(&sil, &mut [&mut sil_trace])?;
-            against.push(crate::pil::agreement(&trace, &sil_trace, if pulses { "sil-pulses" } else { "sil-average" }));
-        }
-        Some(against)
-    } else {
-        None
+    let (agreement, not_compared) = match &outcome.pil {
+        Some(p) => compare_with_sil(&sil_setup, &trace, p.gains_hash)?,
+        None => (None, None),
     };
     if let Some(r) = recorder {
         r.finish()?;
@@ -130,22 +110,42 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, String> {
     if let Some(p) = &args.json {
         let mut json = summary_json(&setup, &outcome);
         if let (Some(a), Some(obj)) = (&agreement, json.as_object_mut()) {
-            obj.insert("pil_vs_sil".into(), serde_json::to_value(a).map_err(|e| e.to_string())?);
+            obj.insert("pil_vs_sil".into(), serde_json::to_value(a).map_err(|e| TwinError::io(p, e))?);
         }
         if let (Some(n), Some(obj)) = (&not_compared, json.as_object_mut()) {
             obj.insert("pil_vs_sil_not_compared".into(), serde_json::Value::String(n.clone()));
         }
-        let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
-        std::fs::write(p, text + "\n").map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        let text = serde_json::to_string_pretty(&json).map_err(|e| TwinError::io(p, e))?;
+        std::fs::write(p, text + "\n").map_err(|e| TwinError::io(p, format!("cannot write: {e}")))?;
     }
     if !args.quiet {
         print_summary(&setup, &outcome);
         for a in agreement.iter().flatten() {
-            crate::output::print_agreement(a);
+            print_agreement(a);
         }
         if let Some(n) = &not_compared {
             println!("  PIL vs SIL: not compared: {n}");
         }
     }
     Ok(if outcome.pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// PIL: the same scenario with the controllers crate run natively, on the
+/// same pulse train (like for like) and on the averaged duty. Only a
+/// firmware with the gains SIL runs can be compared with it.
+fn compare_with_sil(sil_setup: &SimSetup, trace: &TrajectoryTrace, firmware_gains: controllers::firmware::GainsHash) -> Result<(Option<Vec<Agreement>>, Option<String>), TwinError> {
+    let sil_gains = sil_setup.config.map(|c| controllers::firmware::GainsHash::of(&c.gains.k));
+    if let Some(h) = sil_gains
+        && h != firmware_gains
+    {
+        return Ok((None, Some(format!("the firmware's gains (hash {firmware_gains}) are not the gains SIL runs (hash {h}, {})", sil_setup.gains_source))));
+    }
+    let mut against = Vec::new();
+    for pwm in [PwmModel::Pulses, PwmModel::Average] {
+        let mut sil_trace = TrajectoryTrace::default();
+        let sil = SimSetup { pwm, ..sil_setup.clone() };
+        sim::run(&sil, &mut [&mut sil_trace])?;
+        against.push(agreement(trace, &sil_trace, if pwm == PwmModel::Pulses { "sil-pulses" } else { "sil-average" }));
+    }
+    Ok((Some(against), None))
 }

@@ -1,75 +1,14 @@
-//! Run outputs: the CSV trace and the JSON summary.
+//! A run's summary: as JSON (the `--json` file) and as text.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
-
+use controllers::firmware::F_CPU_HZ;
 use serde_json::{Value, json};
 
-use crate::sim::{Observer, RunOutcome, RunSetup, Sample};
-
-/// The controller's mode as the CSV and summaries name it.
-pub fn mode_name(s: &Sample) -> &'static str {
-    match (s.mode, s.kill_reason) {
-        (Some(m), _) => m.as_str(),
-        (None, Some(_)) => "killed",
-        (None, None) if s.balancing => "running",
-        (None, None) => "off",
-    }
-}
-
-/// Writes `t,x,xdot,theta,thetadot,force,pwm,mode`, one row per physics step
-/// or per `period_s`.
-pub struct CsvWriter {
-    out: BufWriter<File>,
-    path: PathBuf,
-    period_s: Option<f64>,
-    next_t_s: f64,
-    error: Option<String>,
-}
-
-impl CsvWriter {
-    pub fn create(path: &Path, period_s: Option<f64>) -> Result<CsvWriter, String> {
-        let file = File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
-        let mut out = BufWriter::new(file);
-        writeln!(out, "t,x,xdot,theta,thetadot,force,pwm,mode").map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(CsvWriter { out, path: path.to_path_buf(), period_s, next_t_s: 0.0, error: None })
-    }
-
-    /// Flush; reports the first write error, if any happened.
-    pub fn finish(mut self) -> Result<(), String> {
-        if let Some(e) = self.error.take() {
-            return Err(e);
-        }
-        self.out.flush().map_err(|e| format!("{}: {e}", self.path.display()))
-    }
-}
-
-impl Observer for CsvWriter {
-    fn sample(&mut self, s: &Sample) {
-        if self.error.is_some() {
-            return;
-        }
-        if let Some(p) = self.period_s {
-            // Half a step of slack so rows land on the intended grid.
-            if s.t_s + 1e-9 < self.next_t_s {
-                return;
-            }
-            self.next_t_s += p;
-        }
-        let st = &s.state;
-        if let Err(e) = writeln!(
-            self.out,
-            "{:.6},{},{},{},{},{},{},{}",
-            s.t_s, st.x_m, st.x_dot_m_s, st.theta_rad, st.theta_dot_rad_s, s.force_n, s.duty, mode_name(s)
-        ) {
-            self.error = Some(format!("{}: {e}", self.path.display()));
-        }
-    }
-}
+use crate::agreement::Agreement;
+use crate::board::pil::PilReport;
+use crate::sim::{RunOutcome, SimSetup};
 
 /// The JSON summary of one run.
-pub fn summary_json(setup: &RunSetup, o: &RunOutcome) -> Value {
+pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
     let m = &o.metrics;
     json!({
         "scenario": setup.scenario.name,
@@ -100,12 +39,12 @@ pub fn summary_json(setup: &RunSetup, o: &RunOutcome) -> Value {
         "warnings": setup.warnings,
         "plant_measured": setup.measured.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
         "pil": o.pil,
-        "events": o.events.iter().map(|(t, e)| json!({"t_s": t, "text": e})).collect::<Vec<_>>(),
+        "events": o.events.iter().map(|e| json!({"t_s": e.t_s, "text": e.to_string()})).collect::<Vec<_>>(),
     })
 }
 
 /// The human summary.
-pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
+pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
     let m = &o.metrics;
     println!("scenario: {} ({})", setup.scenario.name, setup.scenario_path.display());
     println!(
@@ -122,8 +61,8 @@ pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
     for w in &setup.warnings {
         println!("  {w}");
     }
-    for (t, e) in &o.events {
-        println!("  t = {t:7.3} s  {e}");
+    for e in &o.events {
+        println!("  t = {:7.3} s  {e}", e.t_s);
     }
     let opt = |v: Option<f64>, unit: &str| v.map_or("—".to_string(), |x| format!("{x:.4} {unit}"));
     println!("  balancing from {}", opt(m.balancing_from_s, "s"));
@@ -151,7 +90,7 @@ pub fn print_summary(setup: &RunSetup, o: &RunOutcome) {
 }
 
 /// The PIL figures: what the simulator measured about the firmware.
-pub fn print_pil(p: &crate::pil::PilReport) {
+pub fn print_pil(p: &PilReport) {
     println!("  firmware {} ({}), starts in {}, gains {}, period {} µs, latency {} µs", p.firmware, p.elf, p.start_mode, p.gains_hash, p.period_us, p.latency_us);
     println!(
         "  control step: mean {:.0} / max {} cycles in RUNNING (max {} overall); deadline {} cycles, missed {}",
@@ -166,14 +105,14 @@ pub fn print_pil(p: &crate::pil::PilReport) {
         "  telemetry: {} records, {} damaged lines, {} missing, firmware dropped {}; PWM: {} pulses, {} of {} periods' high time off the recorded duty by > 1 cycle (worst {} cycles)",
         p.records, p.damaged_lines, p.missing_records, p.dropped_records, p.pwm_pulses, p.pwm_periods_off, p.pwm_periods_checked, p.pwm_high_error_max_cycles
     );
-    println!("  simavr: {} cycles ({} before t = 0), {:.1} M cycles/s = {:.2}× real time", p.avr_cycles, p.boot_cycles, p.avr_cycles_per_s / 1e6, p.avr_cycles_per_s / crate::pil::F_CPU_HZ as f64);
+    println!("  simavr: {} cycles ({} before t = 0), {:.1} M cycles/s = {:.2}× real time", p.avr_cycles, p.boot_cycles, p.avr_cycles_per_s / 1e6, p.avr_cycles_per_s / F_CPU_HZ as f64);
     if let Some(e) = &p.ended {
         println!("  {e}");
     }
 }
 
 /// PIL against SIL on the same scenario.
-pub fn print_agreement(a: &crate::pil::Agreement) {
+pub fn print_agreement(a: &Agreement) {
     let c = &a.catch;
     let w = &a.whole;
     println!(

@@ -1,0 +1,35 @@
+//! A recorded log as the board: its duties reach the driver at its own
+//! sample times plus the latency, and at each sample the world's encoders
+//! are read, as the rig's were (open-loop replay).
+
+use super::{Board, BoardOutput, ControlReport, World};
+use crate::driver::DriveCommand;
+use crate::error::TwinError;
+
+#[derive(Debug, Clone)]
+pub struct LogBoard {
+    /// (sample instant ns, duty written then), in time order.
+    samples: Vec<(u64, i16)>,
+    latency_ns: u64,
+    next: usize,
+}
+
+impl LogBoard {
+    pub fn new(samples: Vec<(u64, i16)>, latency_ns: u64) -> LogBoard {
+        LogBoard { samples, latency_ns, next: 0 }
+    }
+}
+
+impl Board for LogBoard {
+    fn advance(&mut self, mut world: World<'_>, out: &mut BoardOutput) -> Result<(), TwinError> {
+        while let Some(&(t, duty)) = self.samples.get(self.next).filter(|(t, _)| *t < world.motion.t1_ns) {
+            self.next += 1;
+            let state = world.motion.at(t);
+            let readings = world.sensors.as_deref_mut().map(|s| s.read(&state));
+            let effective_ns = t + self.latency_ns;
+            out.drive.push((effective_ns, DriveCommand::Duty { duty, force_n: 0.0 }));
+            out.reports.push(ControlReport { sampled_ns: t, effective_ns, mode: None, duty, force_n: 0.0, saturated: false, estimate: None, readings, state: Some(state) });
+        }
+        Ok(())
+    }
+}

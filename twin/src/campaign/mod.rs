@@ -1,0 +1,220 @@
+//! Validation of gains before flashing: a Monte Carlo campaign over what is
+//! not known exactly about the rig, the linear margins of the sampled-data
+//! loop, and a verdict. This module samples and runs one run; [`report`]
+//! reduces the runs and gives the verdict, [`runner`] runs indices in
+//! parallel, [`merge`] joins shards, [`sweep`] searches Q, [`outputs`]
+//! writes the failures as scenarios and the recordings.
+//!
+//! Run `i` of a campaign draws everything from `Rng::derive(seed, i)`, so a
+//! run depends on the campaign seed and its index only: results are the same
+//! whatever the number of threads, and any slice of the indices (a shard)
+//! can run anywhere and be merged back. Every run is a complete scenario; a
+//! failing one is written out as a scenario file that `twin run` replays bit
+//! for bit.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use controllers::firmware::{FirmwareNeeds, GainsHash, StartMode};
+use model::Rig;
+use model::params::Sampling;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TwinError;
+use crate::rng::Rng;
+use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
+use crate::sim::{self, SimSetup};
+
+mod merge;
+mod outputs;
+mod report;
+mod runner;
+mod sweep;
+
+pub use merge::merge;
+pub use outputs::write_outputs;
+pub use report::{Distribution, Report, VerdictRules, distribution, report, shard_indices};
+pub use runner::{Progress, run_indices};
+pub use sweep::{SweepRow, sweep_q};
+
+/// One campaign: the gains validated on a rig, and how.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    pub rig: Rig,
+    pub k: [f64; 4],
+    /// Where K came from, for the report.
+    pub gains_source: String,
+    pub seed: u64,
+    pub runs: u64,
+    pub limits: CampaignLimits,
+    pub rules: VerdictRules,
+    /// Processor in the loop: every run on this firmware ELF in simavr.
+    pub firmware: Option<std::path::PathBuf>,
+}
+
+impl Campaign {
+    /// The scenario of run `index`.
+    pub fn scenario(&self, index: u64) -> Result<Scenario, TwinError> {
+        sample_scenario(&self.rig, self.k, self.seed, index, &self.limits)
+    }
+
+    /// Run `index`, from its scenario to its record.
+    pub fn run_one(&self, index: u64) -> Result<RunRecord, TwinError> {
+        run_one(&self.rig, &self.scenario(index)?, index, self.firmware.as_deref())
+    }
+
+    /// A PIL campaign validates the gains a firmware was built with: it
+    /// must start balancing (start-running) and carry the K under validation.
+    pub fn check_firmware(&self) -> Result<(), TwinError> {
+        let Some(elf) = &self.firmware else { return Ok(()) };
+        let header = crate::board::pil::read_header(elf)?;
+        let needs = FirmwareNeeds { start: StartMode::Running, gains: Some(GainsHash::of(&self.k.map(|v| v as f32))) };
+        needs.check(header.start_mode, header.gains_hash).map_err(|why| {
+            TwinError::Input(format!("--firmware {}: {why} (a campaign samples balance runs with the K under validation, {})", elf.display(), self.gains_source))
+        })
+    }
+
+    /// The report of `records` (one shard's, or all of them).
+    pub fn report(&self, shard: Option<(u64, u64)>, records: Vec<RunRecord>, wall_time_s: f64) -> Report {
+        report(self, shard, records, wall_time_s)
+    }
+}
+
+/// What a campaign draws besides the rig's parameters, and what a run must do.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CampaignLimits {
+    pub duration_s: f64,
+    /// Initial |θ| up to this (the catch window: where the firmware takes over).
+    pub initial_theta_rad: f64,
+    pub initial_theta_dot_rad_s: f64,
+    pub initial_x_m: f64,
+    pub initial_x_dot_m_s: f64,
+    /// Encoder jitter before quantisation up to this (1σ).
+    pub theta_noise_rad: f64,
+    pub x_noise_m: f64,
+    /// One tap on the bob, |impulse| up to this, at a time in [tap_from_s, tap_to_s].
+    pub tap_n_s: f64,
+    pub tap_from_s: f64,
+    pub tap_to_s: f64,
+    /// Pass criteria of every run.
+    pub max_abs_x_m: f64,
+    pub max_abs_theta_rad: f64,
+}
+
+impl Default for CampaignLimits {
+    fn default() -> Self {
+        CampaignLimits {
+            duration_s: 10.0,
+            initial_theta_rad: 5f64.to_radians(),
+            initial_theta_dot_rad_s: 0.2,
+            initial_x_m: 0.05,
+            initial_x_dot_m_s: 0.05,
+            theta_noise_rad: 0.002,
+            x_noise_m: 2e-5,
+            tap_n_s: 0.01,
+            tap_from_s: 2.0,
+            tap_to_s: 8.0,
+            max_abs_x_m: 0.30,
+            max_abs_theta_rad: 0.25,
+        }
+    }
+}
+
+/// One run's outcome, as kept in the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub index: u64,
+    pub pass: bool,
+    pub kill_reason: Option<String>,
+    pub settle_time_s: Option<f64>,
+    pub max_abs_x_m: f64,
+    pub max_abs_theta_rad: f64,
+    pub max_abs_force_n: f64,
+    pub time_in_saturation_s: f64,
+    /// The criteria it failed.
+    pub failed: Vec<String>,
+}
+
+/// The scenario of run `index`: everything drawn from (seed, index).
+pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, TwinError> {
+    // Sample around the rig as measured: that is the best estimate of the
+    // real plant, and [measured] values lie inside the declared tolerances.
+    let measured = rig.as_measured()?;
+    let rig = &measured;
+    let h = rig.hardware.as_ref().ok_or_else(|| TwinError::Input("a campaign needs the rig's hardware profile (rig.toml): tolerances come from there".into()))?;
+    let mut rng = Rng::derive(seed, index);
+    let mut overrides = BTreeMap::new();
+    // The rig's parameter table says what is sampled, in its order.
+    for def in model::params::PARAMS {
+        match def.sampling {
+            Sampling::Fixed => {}
+            Sampling::Uniform => {
+                let (v, tol) = rig.nominal_and_tol(def.key).ok_or_else(|| TwinError::Input(format!("rig '{}' has no value for {}", rig.id, def.key)))?;
+                // Within value ± tol, never below 0 (friction, inertia).
+                overrides.insert(def.key.to_string(), rng.uniform((v - tol).max(0.0), v + tol));
+            }
+            Sampling::SameAs(other) => {
+                let v = *overrides.get(other).ok_or_else(|| TwinError::Input(format!("{} follows {other}, which is not sampled before it", def.key)))?;
+                overrides.insert(def.key.to_string(), v);
+            }
+        }
+    }
+    let period = h.control.period_s.value + rng.uniform(-h.control.period_s.tol, h.control.period_s.tol);
+    let latency = (h.control.latency_s.value + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
+    let initial = Initial {
+        theta_rad: rng.uniform(-lim.initial_theta_rad, lim.initial_theta_rad),
+        theta_dot_rad_s: rng.uniform(-lim.initial_theta_dot_rad_s, lim.initial_theta_dot_rad_s),
+        x_m: rng.uniform(-lim.initial_x_m, lim.initial_x_m),
+        x_dot_m_s: rng.uniform(-lim.initial_x_dot_m_s, lim.initial_x_dot_m_s),
+    };
+    let sensors = SensorSpec {
+        kind: SensorKind::Encoders,
+        theta_noise_rad: rng.uniform(0.0, lim.theta_noise_rad),
+        x_noise_m: rng.uniform(0.0, lim.x_noise_m),
+        seed: rng.next_u64(),
+    };
+    let tap = Disturbance::PendulumImpulse { at_s: rng.uniform(lim.tap_from_s, lim.tap_to_s), impulse_n_s: rng.uniform(-lim.tap_n_s, lim.tap_n_s) };
+    Ok(Scenario {
+        name: format!("campaign seed {seed} run {index}"),
+        description: "a Monte Carlo sample of `twin validate`: the rig's parameters within their tolerances, the initial state, sensor noise, loop timing and a tap".to_string(),
+        duration_s: lim.duration_s,
+        initial,
+        plant: PlantSpec { actuator: ActuatorKind::Motor, friction: true, ..PlantSpec::default() },
+        controller: ControllerSpec { kind: ControllerKind::Lqr, k: Some(k), gains: None, period_s: Some(period), latency_s: Some(latency), ..ControllerSpec::default() },
+        sensors,
+        disturbances: vec![tap],
+        hand: None,
+        overrides,
+        criteria: Criteria {
+            must_not_be_killed: Some(true),
+            max_abs_x_m: Some(lim.max_abs_x_m),
+            max_abs_theta_rad: Some(lim.max_abs_theta_rad),
+            ..Criteria::default()
+        },
+        output: OutputSpec::default(),
+    })
+}
+
+/// Run one sampled scenario (on `firmware` in simavr when given: its own
+/// period, latency and estimator then apply; the sampled encoder noise
+/// reaches its pins).
+pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) -> Result<RunRecord, TwinError> {
+    let mut setup = SimSetup::prepare(sc, Path::new(&format!("run-{index}")), rig, None)?;
+    if let Some(elf) = firmware {
+        setup = setup.with_firmware(elf)?;
+    }
+    let o = sim::run(&setup, &mut [])?;
+    let m = &o.metrics;
+    Ok(RunRecord {
+        index,
+        pass: o.pass,
+        kill_reason: m.kill_reason.clone(),
+        settle_time_s: m.settle_time_s(),
+        max_abs_x_m: m.max_abs_x_m,
+        max_abs_theta_rad: m.max_abs_theta_rad,
+        max_abs_force_n: m.max_abs_force_n,
+        time_in_saturation_s: m.saturated_s,
+        failed: o.criteria.iter().filter(|c| !c.pass).map(|c| c.name.clone()).collect(),
+    })
+}
+

@@ -1,0 +1,178 @@
+//! A campaign's report: distributions of the runs' metrics, kill reasons,
+//! the margins of the nominal sampled-data loop, and the verdict.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::{Campaign, CampaignLimits, RunRecord};
+use crate::margins::{LoopSpec, Margins, margins};
+
+/// Percentiles of one metric over the runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Distribution {
+    pub count: usize,
+    pub min: Option<f64>,
+    pub p05: Option<f64>,
+    pub p50: Option<f64>,
+    pub p95: Option<f64>,
+    pub max: Option<f64>,
+    /// Histogram over [min, max] in `bins` equal bins.
+    pub histogram: Vec<u64>,
+}
+
+pub fn distribution(values: &[f64], bins: usize) -> Distribution {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| -> Option<f64> {
+        if v.is_empty() {
+            return None;
+        }
+        let i = ((v.len() - 1) as f64 * p).round() as usize;
+        Some(v[i])
+    };
+    let mut histogram = vec![0u64; bins];
+    if let (Some(&lo), Some(&hi)) = (v.first(), v.last()) {
+        let w = (hi - lo).max(1e-300);
+        for &x in &v {
+            let b = (((x - lo) / w) * bins as f64).floor() as usize;
+            histogram[b.min(bins - 1)] += 1;
+        }
+    }
+    Distribution { count: v.len(), min: v.first().copied(), p05: q(0.05), p50: q(0.5), p95: q(0.95), max: v.last().copied(), histogram }
+}
+
+/// What makes gains safe to flash.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VerdictRules {
+    pub min_pass_rate: f64,
+    /// The loop must tolerate at least this gain change either way, dB.
+    pub min_gain_margin_db: f64,
+    pub min_phase_margin_deg: f64,
+    pub min_delay_margin_s: f64,
+}
+
+impl Default for VerdictRules {
+    fn default() -> Self {
+        VerdictRules { min_pass_rate: 0.99, min_gain_margin_db: 3.0, min_phase_margin_deg: 30.0, min_delay_margin_s: 0.001 }
+    }
+}
+
+/// The campaign's report: everything but `wall_time_s` is a pure function
+/// of (rig, gains, seed, runs, limits).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub rig: String,
+    pub rig_fingerprint: String,
+    pub k: [f64; 4],
+    pub gains_source: String,
+    pub seed: u64,
+    pub runs: u64,
+    /// `Some("i/n")` for one shard of a campaign.
+    pub shard: Option<String>,
+    pub limits: CampaignLimits,
+    pub rules: VerdictRules,
+    pub passed: u64,
+    pub failed: u64,
+    pub pass_rate: f64,
+    pub margins: Margins,
+    pub distributions: BTreeMap<String, Distribution>,
+    pub kill_reasons: BTreeMap<String, u64>,
+    pub safe_to_flash: bool,
+    pub verdict_reasons: Vec<String>,
+    pub records: Vec<RunRecord>,
+    /// Processor in the loop: the firmware ELF every run ran on (absent: SIL).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub firmware: Option<String>,
+    pub wall_time_s: f64,
+}
+
+/// Assemble the report of `campaign` from the records (sorted by index),
+/// whatever order or machine they came from.
+pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<RunRecord>, wall_time_s: f64) -> Report {
+    let Campaign { rig, k, rules, .. } = campaign;
+    let (k, rules) = (*k, *rules);
+    records.sort_by_key(|r| r.index);
+    let passed = records.iter().filter(|r| r.pass).count() as u64;
+    let failed = records.len() as u64 - passed;
+    let pass_rate = if records.is_empty() { 0.0 } else { passed as f64 / records.len() as f64 };
+    let h = rig.hardware.as_ref();
+    let spec = LoopSpec {
+        k,
+        period_s: h.map_or(0.002, |h| h.control.period_s.value),
+        latency_s: h.map_or(0.0, |h| h.control.latency_s.value),
+        velocity_window: h.map_or(10, |h| h.control.velocity_window_samples.value as usize),
+    };
+    let mg = margins(rig, &spec);
+    let mut distributions = BTreeMap::new();
+    let col = |f: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().filter_map(f).collect::<Vec<f64>>();
+    distributions.insert("settle_time_s".to_string(), distribution(&col(&|r| r.settle_time_s), 20));
+    distributions.insert("max_abs_x_m".to_string(), distribution(&col(&|r| Some(r.max_abs_x_m)), 20));
+    distributions.insert("max_abs_theta_rad".to_string(), distribution(&col(&|r| Some(r.max_abs_theta_rad)), 20));
+    distributions.insert("max_abs_force_n".to_string(), distribution(&col(&|r| Some(r.max_abs_force_n)), 20));
+    distributions.insert("time_in_saturation_s".to_string(), distribution(&col(&|r| Some(r.time_in_saturation_s)), 20));
+    let mut kill_reasons = BTreeMap::new();
+    for r in &records {
+        if let Some(k) = &r.kill_reason {
+            *kill_reasons.entry(k.clone()).or_insert(0) += 1;
+        }
+    }
+    let mut reasons = Vec::new();
+    if pass_rate < rules.min_pass_rate {
+        reasons.push(format!("pass rate {:.2} % is below {:.2} %", 100.0 * pass_rate, 100.0 * rules.min_pass_rate));
+    }
+    if !mg.stable {
+        reasons.push(format!("the nominal sampled-data loop is unstable (spectral radius {:.4})", mg.spectral_radius));
+    } else {
+        if let Some(db) = mg.gain_margin_lower_db
+            && -db < rules.min_gain_margin_db
+        {
+            reasons.push(format!("gain margin down {:.2} dB is less than {} dB", -db, rules.min_gain_margin_db));
+        }
+        if let Some(db) = mg.gain_margin_upper_db
+            && db < rules.min_gain_margin_db
+        {
+            reasons.push(format!("gain margin up {db:.2} dB is less than {} dB", rules.min_gain_margin_db));
+        }
+        if let Some(pm) = mg.phase_margin_deg
+            && pm < rules.min_phase_margin_deg
+        {
+            reasons.push(format!("phase margin {pm:.1}° is less than {}°", rules.min_phase_margin_deg));
+        }
+        if let Some(dm) = mg.delay_margin_s
+            && dm < rules.min_delay_margin_s
+        {
+            reasons.push(format!("delay margin {:.2} ms is less than {} ms", dm * 1e3, rules.min_delay_margin_s * 1e3));
+        }
+    }
+    Report {
+        rig: rig.id.clone(),
+        rig_fingerprint: rig.fingerprint(),
+        k,
+        gains_source: campaign.gains_source.clone(),
+        seed: campaign.seed,
+        runs: campaign.runs,
+        shard: shard.map(|(i, n)| format!("{i}/{n}")),
+        limits: campaign.limits,
+        rules,
+        passed,
+        failed,
+        pass_rate,
+        margins: mg,
+        distributions,
+        kill_reasons,
+        safe_to_flash: reasons.is_empty(),
+        verdict_reasons: reasons,
+        records,
+        firmware: campaign.firmware.as_ref().map(|p| p.display().to_string()),
+        wall_time_s,
+    }
+}
+
+/// Which run indices shard `i` of `n` takes: every n-th from i.
+pub fn shard_indices(runs: u64, shard: Option<(u64, u64)>) -> Vec<u64> {
+    match shard {
+        None => (0..runs).collect(),
+        Some((i, n)) => (0..runs).filter(|r| r % n == i).collect(),
+    }
+}

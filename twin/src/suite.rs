@@ -1,0 +1,175 @@
+//! Every scenario in a folder, headless and in parallel: the entries for a
+//! table, and JUnit XML (through quick-junit) for CI systems. With
+//! firmware ELFs, each scenario runs on the one whose start mode suits it.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use controllers::firmware::{GainsHash, StartMode};
+use rayon::prelude::*;
+
+use crate::error::TwinError;
+use crate::record::Recorder;
+use crate::scenario::Scenario;
+use crate::sim::{self, Observer, RunOutcome, SimSetup};
+
+/// A firmware ELF, how it starts and the gains it carries (its header).
+#[derive(Debug, Clone)]
+pub struct FirmwareElf {
+    pub path: PathBuf,
+    pub start: StartMode,
+    pub gains: GainsHash,
+}
+
+/// How a scenario of the suite ended.
+pub enum Verdict {
+    Ran(RunOutcome),
+    /// It cannot run in this mode (PIL), and why.
+    Skipped(String),
+    /// It could not run: a bad file, a diverged simulation.
+    Error(TwinError),
+}
+
+/// One scenario's result, or why it could not run.
+pub struct Entry {
+    pub file: PathBuf,
+    pub name: String,
+    pub result: Verdict,
+    pub wall_s: f64,
+}
+
+impl Entry {
+    pub fn passed(&self) -> bool {
+        matches!(&self.result, Verdict::Ran(o) if o.pass)
+    }
+    pub fn failed(&self) -> bool {
+        matches!(&self.result, Verdict::Ran(o) if !o.pass)
+    }
+    pub fn skipped(&self) -> bool {
+        matches!(self.result, Verdict::Skipped(_))
+    }
+}
+
+/// Reads each ELF's start mode from its header (a short boot in simavr);
+/// at most one ELF per start mode.
+pub fn probe_firmware(elfs: &[PathBuf]) -> Result<Vec<FirmwareElf>, TwinError> {
+    let mut out: Vec<FirmwareElf> = Vec::new();
+    for elf in elfs {
+        let header = crate::board::pil::read_header(elf)?;
+        let start = StartMode::of(header.start_mode)
+            .ok_or_else(|| TwinError::Input(format!("{}: starts in {}: expected a firmware that starts in HOMING or RUNNING", elf.display(), header.start_mode.as_str())))?;
+        if let Some(other) = out.iter().find(|f| f.start == start) {
+            return Err(TwinError::Input(format!("{}: starts in {}, as {} does: give one ELF per start mode", elf.display(), start.as_str(), other.path.display())));
+        }
+        out.push(FirmwareElf { path: elf.clone(), start, gains: header.gains_hash });
+    }
+    Ok(out)
+}
+
+/// The scenario files of a folder, sorted.
+pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, TwinError> {
+    let rd = std::fs::read_dir(dir).map_err(|e| TwinError::Input(format!("{}: cannot list the scenarios: {e}", dir.display())))?;
+    let mut files: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(TwinError::Input(format!("{}: no scenario files (*.toml): expected at least one", dir.display())));
+    }
+    Ok(files)
+}
+
+/// What every scenario of a suite runs with.
+pub struct SuiteOptions<'a> {
+    pub rig: &'a model::Rig,
+    /// Gains that replace every scenario's own.
+    pub gains: Option<&'a Path>,
+    /// One recording per scenario here (NAME.rrd).
+    pub rrd_dir: Option<&'a Path>,
+    /// The firmware ELFs to run on (empty: SIL).
+    pub firmware: &'a [FirmwareElf],
+}
+
+fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
+    let start = Instant::now();
+    let name = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let result = (|| {
+        let scenario = Scenario::load(file).map_err(|e| Verdict::Error(e.into()))?;
+        let mut setup = SimSetup::prepare(&scenario, file, o.rig, o.gains).map_err(Verdict::Error)?;
+        if !o.firmware.is_empty() {
+            let needs = setup.firmware_needs().map_err(Verdict::Skipped)?;
+            let elf = o.firmware.iter().find(|f| f.start == needs.start).ok_or_else(|| {
+                Verdict::Skipped(match needs.start {
+                    StartMode::Running => "balances from t = 0: needs a firmware that starts in RUNNING (start-running, balance.elf)".to_string(),
+                    StartMode::Homing => "runs the start-up sequence: needs the firmware as flashed (starts in HOMING, startup.elf)".to_string(),
+                })
+            })?;
+            needs.check(elf.start.mode(), elf.gains).map_err(|why| Verdict::Skipped(why.to_string()))?;
+            setup = setup.with_firmware(&elf.path).map_err(|e| Verdict::Skipped(e.to_string()))?;
+        }
+        let mut recorder = match o.rrd_dir {
+            Some(d) => Some(Recorder::create(&d.join(format!("{name}.rrd")), &setup.rig, &scenario.name, setup.record_every()).map_err(Verdict::Error)?),
+            None => None,
+        };
+        let outcome = {
+            let mut obs: Vec<&mut dyn Observer> = Vec::new();
+            if let Some(r) = recorder.as_mut() {
+                obs.push(r);
+            }
+            sim::run(&setup, &mut obs).map_err(Verdict::Error)?
+        };
+        if let Some(r) = recorder {
+            r.finish().map_err(Verdict::Error)?;
+        }
+        Ok(outcome)
+    })();
+    let result = match result {
+        Ok(o) => Verdict::Ran(o),
+        Err(v) => v,
+    };
+    Entry { file: file.to_path_buf(), name, result, wall_s: start.elapsed().as_secs_f64() }
+}
+
+/// Runs every scenario of `dir` on `jobs` threads (0: one per core).
+pub fn run_suite(dir: &Path, options: &SuiteOptions, jobs: usize) -> Result<Vec<Entry>, TwinError> {
+    let files = scenario_files(dir)?;
+    if let Some(d) = options.rrd_dir {
+        std::fs::create_dir_all(d).map_err(|e| TwinError::io(d, format!("cannot create: {e}")))?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| TwinError::Input(format!("cannot start {jobs} threads: {e}")))?;
+    Ok(pool.install(|| files.par_iter().map(|f| run_entry(f, options)).collect()))
+}
+
+/// JUnit XML: one testcase per scenario; failed criteria as <failure>,
+/// runs that could not start as <error>, skipped ones as <skipped>.
+pub fn junit_xml(entries: &[Entry]) -> Result<String, TwinError> {
+    use quick_junit::{NonSuccessKind, Report, TestCase, TestCaseStatus, TestSuite};
+    let mut suite = TestSuite::new("scenarios");
+    for e in entries {
+        let status = match &e.result {
+            Verdict::Ran(o) if o.pass => TestCaseStatus::success(),
+            Verdict::Ran(o) => {
+                let failed: Vec<String> = o.criteria.iter().filter(|c| !c.pass).map(|c| format!("{} = {} (limit {})", c.name, c.value, c.limit)).collect();
+                let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
+                s.set_message(failed.join("; ")).set_description(failed.join("\n"));
+                s
+            }
+            Verdict::Skipped(why) => {
+                let mut s = TestCaseStatus::skipped();
+                s.set_message(why.as_str());
+                s
+            }
+            Verdict::Error(err) => {
+                let mut s = TestCaseStatus::non_success(NonSuccessKind::Error);
+                s.set_message(err.to_string()).set_description(err.to_string());
+                s
+            }
+        };
+        let mut case = TestCase::new(e.name.as_str(), status);
+        case.set_classname("scenarios");
+        case.set_time(Duration::from_secs_f64(e.wall_s));
+        case.extra.insert("file".into(), e.file.display().to_string().into());
+        suite.add_test_case(case);
+    }
+    let mut report = Report::new("twin suite");
+    report.add_test_suite(suite);
+    report.to_string().map_err(|e| TwinError::Io { path: PathBuf::from("junit"), message: e.to_string() })
+}
