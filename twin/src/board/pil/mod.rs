@@ -290,7 +290,7 @@ impl Board for FirmwareBoard {
             });
         }
         for e in &lines.events {
-            out.events.push((t1_ns, e.event));
+            out.events.push((self.sample_ns(e.t_us), e.event));
         }
         Ok(())
     }
