@@ -134,7 +134,9 @@ impl<'s> Sim<'s> {
             Some(h) => {
                 let clean = Sensors::from_rig(rig, &initial, SensorMode::Encoders).map_err(TwinError::Input)?;
                 let noise = SensorNoise {
-                    cart: EncoderNoise { angle_jitter_rad: sc.sensors.x_noise_m / setup.config.map_or(h.transmission.pulley_radius_m.value, |c| c.pulley_radius_m as f64), missed_count_probability: 0.0 },
+                    // The cart's jitter is given in metres of travel: on the shaft of
+                    // the world's pulley.
+                    cart: EncoderNoise { angle_jitter_rad: sc.sensors.x_noise_m / h.transmission.pulley_radius_m.value, missed_count_probability: 0.0 },
                     pendulum: EncoderNoise { angle_jitter_rad: sc.sensors.theta_noise_rad, missed_count_probability: 0.0 },
                 };
                 Some((clean.clone(), clean.with_noise(noise, sc.sensors.seed)))
