@@ -51,12 +51,12 @@ fn capture_from_a_pty_writes_every_byte_and_stops_on_sigint() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("replay capture starts");
-    // Let it open the port, then send the log in pieces.
-    std::thread::sleep(Duration::from_millis(500));
+    // Once it has opened the port (it creates the file then), send the log
+    // in pieces; a full pty buffer blocks the writer until the capture reads.
+    common::wait_for_file(&out, Duration::from_secs(10));
     let bytes = log_bytes(3000);
     for chunk in bytes.chunks(4096) {
         master.write_all(chunk).unwrap();
-        std::thread::sleep(Duration::from_millis(20));
     }
     master.flush().unwrap();
     // Crash safety: the file holds everything within ~1 s, while it runs.

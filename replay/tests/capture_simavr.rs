@@ -5,7 +5,7 @@
 #![cfg(feature = "pil")]
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -14,15 +14,7 @@ use serial_log::stream::{LineSplitter, RawLine};
 use serial_log::{Line, parse_line};
 
 fn startup_elf() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-avr/target/pil/startup.elf");
-    if p.is_file() {
-        return Some(p);
-    }
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("CI=true but {} is missing: run firmware-avr/build-pil.sh first", p.display());
-    }
-    eprintln!("SKIPPED capture_from_the_firmware_in_simavr: {} not built (firmware-avr/build-pil.sh)", p.display());
-    None
+    test_support::pil_elf_or_skip("capture_from_the_firmware_in_simavr", "startup").map(|p| test_support::repo_root().join(p))
 }
 
 mod common;
@@ -44,7 +36,7 @@ fn capture_from_the_firmware_in_simavr_keeps_every_byte_it_sent() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("replay capture starts");
-    std::thread::sleep(Duration::from_millis(500));
+    common::wait_for_file(&out, Duration::from_secs(10));
 
     // One simulated second of the firmware as flashed, the limit switch open:
     // it sends its header and homes (a record every 2 ms).

@@ -34,9 +34,10 @@ pub enum TwinError {
     /// Any other bad input: a value, a combination of options.
     #[error("{0}")]
     Input(String),
-    /// The plant's state stopped being finite.
-    #[error("the simulation diverged at t = {t_s:.4} s (non-finite state)")]
-    Diverged { t_s: f64 },
+    /// The plant's state left what the mechanism can do (non-finite, or the
+    /// cart far beyond its end stops).
+    #[error("the simulation diverged at t = {t_s:.4} s ({what})")]
+    Diverged { t_s: f64, what: String },
     /// The firmware crashed, or simavr could not run it.
     #[error("{0}")]
     Firmware(String),

@@ -102,7 +102,7 @@ fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
                     StartMode::Homing => "runs the start-up sequence: needs the firmware as flashed (starts in HOMING, startup.elf)".to_string(),
                 })
             })?;
-            needs.check(elf.start.mode(), elf.gains).map_err(|why| Verdict::Skipped(why.to_string()))?;
+            needs.check(elf.start.mode(), elf.gains).map_err(|why| Verdict::Skipped(format!("{}: {why}", elf.path.display())))?;
             setup = setup.with_firmware(&elf.path).map_err(|e| Verdict::Skipped(e.to_string()))?;
         }
         let mut recorder = match o.rrd_dir {

@@ -3,8 +3,7 @@
 //! and the JSON summary — a 200-run validation campaign, and (feature `pil`)
 //! two runs on the firmware in simavr.
 
-#[path = "../../tests/golden/golden.rs"]
-mod golden;
+use test_support::golden;
 
 use serde_json::{Value, json};
 
@@ -24,8 +23,8 @@ fn run_digest(scenario: &str, extra: &[&str], dir: &std::path::Path) -> Value {
 
 #[test]
 fn every_scenario_in_sil_is_as_pinned() {
-    let dir = golden::scratch("sil");
-    let mut files: Vec<String> = std::fs::read_dir(golden::repo().join("scenarios"))
+    let dir = test_support::scratch("sil");
+    let mut files: Vec<String> = std::fs::read_dir(test_support::repo_root().join("scenarios"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.ends_with(".toml"))
@@ -42,7 +41,7 @@ fn every_scenario_in_sil_is_as_pinned() {
 
 #[test]
 fn a_validation_campaign_of_200_runs_is_as_pinned() {
-    let dir = golden::scratch("validate");
+    let dir = test_support::scratch("validate");
     let json = dir.join("report.json");
     let out = dir.join("out");
     let (code, _, stderr) = golden::run(TWIN, &["validate", "--runs", "200", "--jobs", "2", "--json", json.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -64,8 +63,10 @@ fn a_validation_campaign_of_200_runs_is_as_pinned() {
 #[cfg(feature = "pil")]
 #[test]
 fn two_runs_on_the_firmware_in_simavr_are_as_pinned() {
-    let (Some(balance), Some(startup)) = (golden::pil_elf_or_skip("balance"), golden::pil_elf_or_skip("startup")) else { return };
-    let dir = golden::scratch("pil");
+    let test = "two_runs_on_the_firmware_in_simavr_are_as_pinned";
+    let (Some(balance), Some(startup)) = (test_support::pil_elf_or_skip(test, "balance"), test_support::pil_elf_or_skip(test, "startup")) else { return };
+    let (balance, startup) = (balance.to_str().unwrap().to_string(), startup.to_str().unwrap().to_string());
+    let dir = test_support::scratch("pil");
     let a = run_digest("scenarios/balance-5deg.toml", &["--firmware", &balance], &dir);
     let b = run_digest("scenarios/startup-sequence.toml", &["--firmware", &startup], &dir);
     golden::check("pil-runs", &json!({ "balance-5deg": a, "startup-sequence": b }));

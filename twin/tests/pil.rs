@@ -20,15 +20,7 @@ fn repo() -> PathBuf {
 }
 
 fn elf(name: &str) -> Option<PathBuf> {
-    let p = repo().join("firmware-avr/target/pil").join(format!("{name}.elf"));
-    if p.is_file() {
-        return Some(p);
-    }
-    if std::env::var("CI").as_deref() == Ok("true") {
-        panic!("CI=true but {} is missing: run firmware-avr/build-pil.sh first", p.display());
-    }
-    eprintln!("SKIPPED: {} not built (firmware-avr/build-pil.sh)", p.display());
-    None
+    test_support::pil_elf_or_skip("pil", name).map(|p| repo().join(p))
 }
 
 fn setup(scenario: &str) -> SimSetup {
@@ -246,4 +238,28 @@ fn validation_on_the_firmware_is_deterministic_whatever_the_threads_and_checks_i
     assert_eq!(v["safe_to_flash"], serde_json::Value::Bool(false));
     assert_eq!(v["kill_reasons"]["angle"], serde_json::json!(2));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn encoder_noise_reaches_the_firmwares_pins() {
+    let Some(balance) = elf("balance") else { return };
+    let noisy = setup("sensor-noise.toml");
+    let mut quiet_sc = noisy.scenario.clone();
+    (quiet_sc.sensors.theta_noise_rad, quiet_sc.sensors.x_noise_m) = (0.0, 0.0);
+    let quiet = SimSetup::prepare(&quiet_sc, &noisy.scenario_path, &Rig::seed(), None).unwrap();
+    let run = |s: &SimSetup| {
+        let s = s.clone().with_firmware(&balance).unwrap();
+        assert!(s.warnings.iter().all(|w| !w.contains("noise")), "{:?}", s.warnings);
+        sim::run(&s, &mut []).unwrap()
+    };
+    let (n, q) = (run(&noisy), run(&quiet));
+    assert!(n.pass, "{:?}", n.criteria);
+    let (pn, pq) = (n.pil.unwrap(), q.pil.unwrap());
+    // σ = 0.003 rad is half a pendulum count: jitter redrawn every 2 ms
+    // crosses count edges back and forth, hundreds of extra edges a second.
+    assert!(pn.input_edges > pq.input_edges + 2000, "{} edges with noise, {} without", pn.input_edges, pq.input_edges);
+    // Ramped in over half a period, no two of them fall inside one interrupt's latency.
+    assert_eq!(pn.missed_encoder_edges, 0, "cart {}, pendulum {}", pn.missed_cart_edges, pn.missed_pendulum_edges);
+    // The firmware saw the noise: the run went elsewhere than the quiet one.
+    assert_ne!((n.metrics.final_x_m, n.metrics.max_abs_x_m), (q.metrics.final_x_m, q.metrics.max_abs_x_m));
 }

@@ -34,3 +34,14 @@ pub fn open_pty() -> Option<(std::fs::File, String)> {
     // SAFETY: master is a valid descriptor we now own.
     Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
 }
+
+/// Waits until `path` exists (the capture created its output, so its port
+/// is open), failing after `bound`.
+#[allow(dead_code)]
+pub fn wait_for_file(path: &std::path::Path, bound: std::time::Duration) {
+    let deadline = std::time::Instant::now() + bound;
+    while !path.exists() {
+        assert!(std::time::Instant::now() < deadline, "{} did not appear within {bound:?}", path.display());
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}

@@ -32,6 +32,7 @@ pub trait Plant {
 }
 
 pub mod analytic_plant;
+pub mod fidelity;
 pub mod rapier_plant;
 
 pub use analytic_plant::AnalyticPlant;

@@ -303,8 +303,8 @@ impl<'s> Sim<'s> {
         d.plant.step(&PlantInput { cart_force_n: force_n, cart_disturbance_n: push.force_n, pendulum_torque_n_m: hand }, dt);
         d.n += 1;
         let after = d.plant.state();
-        if !(after.theta_rad.is_finite() && after.x_m.is_finite()) {
-            return Err(TwinError::Diverged { t_s: secs(t1) });
+        if let Some(what) = diverged(&after, self.setup.rig.mechanics.travel_half_m) {
+            return Err(TwinError::Diverged { t_s: secs(t1), what });
         }
         let latest = d.latest;
         let active = d.active;
@@ -365,6 +365,18 @@ impl<'s> Sim<'s> {
         let steps = self.data.n;
         Ok(RunOutcome { metrics, criteria, pass, steps, wall_time_s, simulated_s: secs(steps * self.data.dt_ns), events: self.data.events, pil })
     }
+}
+
+/// How far past an end stop the cart may be before the plant is taken to
+/// have broken, m: far beyond any penetration of a hard stop (≲ 1 mm).
+pub const BEYOND_END_STOP_M: f64 = 0.1;
+
+/// Why a state is not one the mechanism can be in, if it is not.
+fn diverged(s: &State, travel_half_m: f64) -> Option<String> {
+    if ![s.theta_rad, s.theta_dot_rad_s, s.x_m, s.x_dot_m_s].iter().all(|v| v.is_finite()) {
+        return Some("non-finite state".into());
+    }
+    (s.x_m.abs() > travel_half_m + BEYOND_END_STOP_M).then(|| format!("the cart at x = {:.4e} m, beyond its end stops at ±{travel_half_m} m", s.x_m))
 }
 
 /// Runs `setup` to the end with its own board.

@@ -183,7 +183,7 @@ impl FirmwareBoard {
         board.direction_high = board.avr.output_level(pin(wiring::DIRECTION)).unwrap_or(false);
         board.latency_ns = header.latency_us as u64 * 1000;
         let period_ns = header.period_us as u64 * 1000;
-        board.noise = PinNoise { period_ns, on: sensors.has_jitter(), ..PinNoise::default() };
+        board.noise = PinNoise { period_ns, ramp_ns: period_ns / 2, on: sensors.has_jitter(), ..PinNoise::default() };
         let r = &mut board.audit.report;
         r.boot_cycles = board.c0;
         r.firmware = header.firmware.clone();

@@ -19,10 +19,13 @@
 //!
 //! Encoder noise: a native board draws each encoder's jitter once per
 //! reading; here the same draws (the same streams, in the same order) are
-//! put on the pins once per control period, each ramped in over the
-//! [`NOISE_RAMP_NS`] that end [`NOISE_LEAD_NS`] before the firmware's sample,
-//! so the firmware samples the angle plus the jitter a native board adds at
-//! that sample, and no two edges come closer than the ramp spreads them.
+//! put on the pins once per control period, each ramped in over the half
+//! period that ends [`NOISE_LEAD_NS`] before the firmware's sample, so the
+//! firmware samples the angle plus the jitter a native board adds at that
+//! sample, and the edges a jump of the jitter makes are spread over the
+//! ramp (a jump of several counts at once would put edges inside one
+//! interrupt's latency, counts the firmware loses). The first sample, at
+//! t = 0, has no time before it for a ramp: it sees no jitter.
 
 use avrsim::{Avr, Pin, PinChange, PinEdge, RunState};
 use controllers::Mode;
@@ -51,15 +54,15 @@ pub const fn pin(p: PortPin) -> Pin {
 const DRIVE_STEP_CYCLES: u64 = 16;
 /// The limit switch is queried every this many drive steps (20 µs).
 const SWITCH_EVERY: u64 = 20;
-/// Encoder jitter on the pins: ramped in over this, ns ...
-pub const NOISE_RAMP_NS: u64 = 200_000;
-/// ... ending this long before the firmware's sample, ns.
+/// Encoder jitter on the pins: each draw ramped in over half a control
+/// period, ending this long before the firmware's sample, ns.
 pub const NOISE_LEAD_NS: u64 = 20_000;
 
 /// The encoders' jitter on the pins, one draw per control period.
 #[derive(Debug, Clone, Default)]
 struct PinNoise {
     period_ns: u64,
+    ramp_ns: u64,
     /// The next sample whose jitter is not drawn yet.
     next: u64,
     /// The jitter (cart, pendulum, rad) before and after the ramp in progress.
@@ -80,19 +83,23 @@ impl PinNoise {
         loop {
             let sample = self.next * self.period_ns;
             let ramp_end = sample.saturating_sub(NOISE_LEAD_NS);
-            let ramp_start = ramp_end.saturating_sub(NOISE_RAMP_NS);
+            let ramp_start = ramp_end.saturating_sub(self.ramp_ns);
             if t_ns < ramp_start {
                 break;
             }
             self.from = self.to;
-            self.to = (cart.draw_jitter_rad().unwrap_or(0.0), pendulum.draw_jitter_rad().unwrap_or(0.0));
+            let draw = (cart.draw_jitter_rad().unwrap_or(0.0), pendulum.draw_jitter_rad().unwrap_or(0.0));
+            // The sample at t = 0 has no time before it to ramp its jitter
+            // in: drawn (the streams stay aligned with a native board's) but
+            // not put on the pins.
+            self.to = if self.next == 0 { (0.0, 0.0) } else { draw };
             self.to_at_ns = ramp_end;
             self.next += 1;
         }
         if t_ns >= self.to_at_ns {
             return self.to;
         }
-        let w = 1.0 - (self.to_at_ns - t_ns) as f64 / NOISE_RAMP_NS as f64;
+        let w = 1.0 - (self.to_at_ns - t_ns) as f64 / self.ramp_ns.max(1) as f64;
         (self.from.0 + (self.to.0 - self.from.0) * w, self.from.1 + (self.to.1 - self.from.1) * w)
     }
 }

@@ -2,7 +2,11 @@
 //! merge to the single-machine report, reproducible failures, a verdict.
 
 use serde_json::Value;
-use workspace_tests::{scratch, twin};
+use test_support::scratch;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
 
 fn report(path: &std::path::Path) -> Value {
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
@@ -17,8 +21,14 @@ fn validate(dir: &std::path::Path, name: &str, extra: &[&str]) -> (std::process:
     let mut args = vec!["validate", "--runs", "24", "--seed", "7", "--json", json.to_str().unwrap(), "--out", out_dir.to_str().unwrap()];
     args.extend_from_slice(extra);
     let out = twin(&args);
-    assert!(out.status.code().is_some_and(|c| c == 0 || c == 1), "{}", String::from_utf8_lossy(&out.stderr));
-    (out, report(&json))
+    let v = report(&json);
+    assert_eq!(out.status.code(), Some(exit_for(&v)), "{}", String::from_utf8_lossy(&out.stderr));
+    (out, v)
+}
+
+/// The exit code a report's verdict gives: 0 exactly when safe to flash, 1 when not.
+fn exit_for(report: &Value) -> i32 {
+    if report["safe_to_flash"].as_bool().expect("a verdict") { 0 } else { 1 }
 }
 
 #[test]
@@ -31,8 +41,9 @@ fn same_seed_same_report_whatever_the_number_of_threads() {
     // And the seed matters.
     let json = dir.join("s8.json");
     let out = twin(&["validate", "--runs", "24", "--seed", "8", "--json", json.to_str().unwrap(), "--out", dir.join("s8").to_str().unwrap()]);
-    assert!(out.status.code().is_some());
-    assert_ne!(report(&json)["records"], one["records"]);
+    let s8 = report(&json);
+    assert_eq!(out.status.code(), Some(exit_for(&s8)));
+    assert_ne!(s8["records"], one["records"]);
 }
 
 #[test]
@@ -52,7 +63,7 @@ fn shards_merge_into_the_single_machine_report() {
     args.extend(names.iter().map(String::as_str));
     args.extend(["--json", merged.to_str().unwrap()]);
     let out = twin(&args);
-    assert!(out.status.code().is_some_and(|c| c == 0 || c == 1), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(exit_for(&whole)), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(report(&merged), whole);
     // A missing shard is refused.
     let out = twin(&["validate", "merge", &names[0], &names[1]]);
@@ -68,8 +79,9 @@ fn a_failure_is_written_as_a_scenario_that_twin_run_reproduces() {
     let json = dir.join("v.json");
     let out_dir = dir.join("out");
     let out = twin(&["validate", "--runs", "12", "--seed", "3", "--max-abs-x", "0.15", "--json", json.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-    assert!(out.status.code().is_some());
     let v = report(&json);
+    // Failures below the 99 % rule: not safe to flash.
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stdout));
     let failed: Vec<&Value> = v["records"].as_array().unwrap().iter().filter(|r| r["pass"] == Value::Bool(false)).collect();
     assert!(!failed.is_empty(), "expected runs beyond 0.15 m with the seed gains; the report: {v}");
     assert_eq!(v["limits"]["max_abs_x_m"].as_f64(), Some(0.15));

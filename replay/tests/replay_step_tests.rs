@@ -15,13 +15,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use workspace_tests::{repo_root, scratch, shared_or_skip};
+use test_support::{repo_root, scratch, shared_or_skip};
 
 const FILES: [(&str, i32); 6] = [("l20", 20), ("l40", 40), ("l60", 60), ("r20", -20), ("r40", -40), ("r60", -60)];
 
-/// The replay binary (built with the workspace's other binaries, once).
+/// The replay binary.
 fn replay_bin() -> PathBuf {
-    workspace_tests::bin("replay")
+    PathBuf::from(env!("CARGO_BIN_EXE_replay"))
 }
 
 struct Row {

@@ -2,7 +2,11 @@
 //! foundation and the controller-design steps, computed by the CLI.
 
 use serde_json::Value;
-use workspace_tests::{scratch, twin};
+use test_support::scratch;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
 
 fn json_of(args: &[&str]) -> Value {
     let out = twin(args);
@@ -128,7 +132,7 @@ fn lqr_rejects_bad_weights_with_exit_code_2() {
 fn the_seed_rigs_gains_file_is_what_the_design_gives_today() {
     // The firmware build and the twin both read this file; it must be the
     // tool's output, never a hand edit that drifts from the rig.
-    let text = std::fs::read_to_string(workspace_tests::repo_root().join("model/rigs/seed/gains.toml")).unwrap();
+    let text = std::fs::read_to_string(test_support::repo_root().join("model/rigs/seed/gains.toml")).unwrap();
     let g = controllers::design::GainsFile::from_toml_str(&text, "model/rigs/seed/gains.toml").unwrap();
     let v = json_of(&["lqr", "--method", "sampled", "--period", "0.002", "--json"]);
     assert_eq!(k_of(&v), g.k.to_vec());

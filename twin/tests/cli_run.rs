@@ -4,7 +4,11 @@
 use std::path::Path;
 
 use serde_json::Value;
-use workspace_tests::{scratch, twin};
+use test_support::scratch;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
@@ -174,4 +178,30 @@ fn gains_replaces_the_gains() {
     assert_eq!(out.status.code(), Some(0));
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&json2).unwrap()).unwrap();
     assert!((v["gains"]["k"][0].as_f64().unwrap() - 9.35777).abs() < 5e-5);
+}
+
+#[test]
+fn a_run_that_diverges_exits_3_and_bad_input_exits_2() {
+    let dir = scratch("cli_run_diverges");
+    // Gains of 10^12 on an ideal force with no effort limit (a bare URDF:
+    // no controller constants to cap the force): the state overflows within
+    // a few steps (the cart far past its end stops), a failure of the run,
+    // not of its input.
+    let sc = dir.join("diverges.toml");
+    std::fs::write(
+        &sc,
+        "name = \"diverges\"\nduration_s = 5.0\n[initial]\ntheta_rad = 0.1\n[plant]\nactuator = \"ideal-force\"\n\
+         [controller]\nk = [1e12, 1e12, 1e12, 1e12]\n[sensors]\nkind = \"ideal\"\n[overrides]\neffort_limit_n = 1e300\n",
+    )
+    .unwrap();
+    let urdf = "model/rigs/seed/cartpole.urdf";
+    let out = twin(&["run", s(&sc), "--urdf", urdf]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{}\n{err}", text(&out.stdout));
+    assert!(err.contains("the simulation diverged at t =") && err.contains("beyond its end stops"), "{err}");
+    // The same file with a value out of range is bad input.
+    std::fs::write(&sc, std::fs::read_to_string(&sc).unwrap().replace("duration_s = 5.0", "duration_s = -1.0")).unwrap();
+    let out = twin(&["run", s(&sc), "--urdf", urdf]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("diverges.toml:2:1: `duration_s`"), "{}", text(&out.stderr));
 }

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use serde_json::Value;
-use workspace_tests::{repo_root, scratch, twin};
+use test_support::{repo_root, scratch};
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
 
 fn rerun_python() -> Option<PathBuf> {
     let candidates = [std::env::var_os("RERUN_PYTHON").map(PathBuf::from), Some(repo_root().join("target/ci/venv/bin/python"))];
@@ -18,10 +22,8 @@ fn rerun_python() -> Option<PathBuf> {
             return Some(c);
         }
     }
-    if std::env::var_os("CI").is_some() {
-        panic!("under CI the Rerun SDK must be installed (RERUN_PYTHON or target/ci/venv)");
-    }
-    None
+    // The one rule: skip visibly on a user's clone, fail under CI.
+    test_support::required("recording", repo_root().join("target/ci/venv/bin/python"), "the Rerun SDK: pip install rerun-sdk==0.36.3, or set RERUN_PYTHON")
 }
 
 fn summary(python: &PathBuf, rrd: &std::path::Path) -> Value {

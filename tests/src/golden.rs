@@ -11,20 +11,14 @@
 //! `GOLDEN_BLESS=1` writes the fresh results instead of comparing: run it
 //! only on a commit whose behaviour is the reference, and commit the files.
 //!
-//! Included by path from the twin's and replay's test folders (each needs
-//! its own binary through `CARGO_BIN_EXE_*`).
-#![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::Value;
 
 /// Keys whose values are wall-clock measurements.
 pub const VOLATILE: [&str; 4] = ["wall_time_s", "real_time_factor", "avr_cycles_per_s", "wall_s"];
 
-pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("a crate folder sits in the repository root").to_path_buf()
-}
 
 /// 64-bit FNV-1a of a file's bytes, as hex: a trajectory written with
 /// shortest round-trip floats changes its hash when any bit of any value does.
@@ -78,7 +72,7 @@ pub fn blessing() -> bool {
 /// or writes it there under `GOLDEN_BLESS=1`.
 pub fn check(name: &str, fresh: &Value) {
     let fresh = strip(fresh);
-    let path = repo().join("tests/golden").join(format!("{name}.json"));
+    let path = crate::repo_root().join("tests/golden").join(format!("{name}.json"));
     if blessing() {
         let text = serde_json::to_string_pretty(&fresh).expect("JSON") + "\n";
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -92,17 +86,10 @@ pub fn check(name: &str, fresh: &Value) {
     assert!(diffs.is_empty(), "{name} differs from {}:\n  {}", path.display(), diffs.join("\n  "));
 }
 
-/// A scratch folder under target/ for one golden test.
-pub fn scratch(name: &str) -> PathBuf {
-    let d = repo().join("target/golden-scratch").join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch folder");
-    d
-}
 
 /// Runs `exe` with `args` from the repository root; (exit code, stdout, stderr).
 pub fn run(exe: &str, args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(exe).current_dir(repo()).args(args).output().unwrap_or_else(|e| panic!("{exe}: {e}"));
+    let out = crate::run(exe, args);
     (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
@@ -118,30 +105,4 @@ pub fn file_digest(path: &Path) -> Value {
     serde_json::json!({ "bytes": bytes.len(), "fnv1a64": fnv64(&bytes) })
 }
 
-/// `../shared` beside the repository; `None` (with a visible line) when it
-/// is not there, a failure under CI.
-pub fn shared_or_skip(test: &str) -> Option<PathBuf> {
-    let d = repo().parent()?.join("shared");
-    if d.is_dir() {
-        return Some(d);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("{test}: ../shared is required under CI but is missing");
-    }
-    eprintln!("SKIPPED {test}: ../shared (the rig's shared data) is not beside this clone");
-    None
-}
 
-/// A PIL firmware ELF from firmware-avr/build-pil.sh (relative to the
-/// repository); `None` with a visible line when not built, a failure under CI.
-pub fn pil_elf_or_skip(name: &str) -> Option<String> {
-    let rel = format!("firmware-avr/target/pil/{name}.elf");
-    if repo().join(&rel).is_file() {
-        return Some(rel);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI is set but {rel} is missing: run firmware-avr/build-pil.sh first");
-    }
-    eprintln!("SKIPPED: {rel} not built (firmware-avr/build-pil.sh)");
-    None
-}

@@ -1,7 +1,11 @@
 //! `twin suite` end to end: the shipped suite passes with the seed's gains,
 //! and a deliberately broken gains file fails it with a readable table.
 
-use workspace_tests::{repo_root, scratch, twin};
+use test_support::{repo_root, scratch};
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
 
 #[test]
 fn the_suite_passes_and_writes_junit() {
