@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The firmware variants the processor-in-the-loop runs use (docs/pil.md),
-# copied to firmware-avr/target/pil/ (one target folder, so core is built once):
+# copied to firmware-avr/target/pil/ (built in the one target folder every
+# firmware build shares, so core is built once):
 #   startup.elf     the firmware as flashed (starts in Homing)
 #   balance.elf     `start-running`: starts in Running, for balance scenarios
 #   wrong-sign.elf  `start-running` with K negated: the PIL suite must catch it
@@ -13,9 +14,9 @@ out="$here/target/pil"
 mkdir -p "$out"
 build() { # name features [env...]
   local name=$1 features=$2; shift 2
-  local elf="$out/build/avr-none/release/firmware-avr.elf"
+  local elf="$here/target/avr-none/release/firmware-avr.elf"
   rm -f "$elf"
-  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "$@" "$cargo_bin" build --release ${features:+--features "$features"} --target-dir "$out/build" 2>&1 | grep -v '^\s*Compiling' || true
+  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "$@" "$cargo_bin" build --release ${features:+--features "$features"} 2>&1 | grep -v '^\s*Compiling' || true
   [ -f "$elf" ] || { echo "build-pil: $name: $elf was not produced" >&2; exit 1; }
   cp "$elf" "$out/$name.elf"
   echo "build-pil: $out/$name.elf"

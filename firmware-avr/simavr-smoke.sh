@@ -30,10 +30,12 @@ command -v simavr >/dev/null || { echo "simavr-smoke: simavr not found (apt-get 
 out="$here/target/sim"
 mkdir -p "$out"
 
+# One target folder for every firmware build (build.sh, build-pil.sh): core
+# is built once; each variant's ELF is copied out.
 build() { # name features
   env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO \
-    "$cargo_avr" build --release --features "$2" --target-dir "$out" 2>&1 | grep -v '^\s*Compiling' || true
-  cp "$out/avr-none/release/firmware-avr.elf" "$out/$1.elf"
+    "$cargo_avr" build --release --features "$2" 2>&1 | grep -v '^\s*Compiling' || true
+  cp "$here/target/avr-none/release/firmware-avr.elf" "$out/$1.elf"
 }
 build homing sim
 build running sim,bench-running
