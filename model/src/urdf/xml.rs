@@ -1,0 +1,93 @@
+//! A light roxmltree pass over the URDF text: what urdf-rs forgives
+//! silently (a link without `<inertial>`, a joint without `<limit>`), and the
+//! line and column of every link and joint and of their parts, so that each
+//! complaint can point at them.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use super::err;
+use crate::error::{ModelError, TextPos};
+
+pub(super) struct XmlFacts {
+    pub links: HashMap<String, XmlLink>,
+    pub joints: HashMap<String, XmlJoint>,
+}
+
+pub(super) struct XmlLink {
+    pub pos: TextPos,
+    pub has_inertial: bool,
+    /// `<inertial><mass>` and `<inertial><inertia>`, to point at a bad value.
+    pub mass_pos: Option<TextPos>,
+    pub inertia_pos: Option<TextPos>,
+}
+
+pub(super) struct XmlJoint {
+    pub pos: TextPos,
+    pub has_limit: bool,
+    pub limit_pos: Option<TextPos>,
+    pub axis_pos: Option<TextPos>,
+    pub dynamics_pos: Option<TextPos>,
+}
+
+pub(super) fn scan(file: &Path, text: &str) -> Result<XmlFacts, ModelError> {
+    let doc = roxmltree::Document::parse(text).map_err(|e| {
+        let p = e.pos();
+        ModelError::UrdfSyntax {
+            file: file.to_path_buf(),
+            pos: Some(TextPos { line: p.row as usize, column: p.col as usize }),
+            message: e.to_string(),
+        }
+    })?;
+    let pos_of = |n: roxmltree::Node| {
+        let p = doc.text_pos_at(n.range().start);
+        TextPos { line: p.row as usize, column: p.col as usize }
+    };
+    let root = doc.root_element();
+    if root.tag_name().name() != "robot" {
+        return Err(err(file, Some(pos_of(root)), format!("<{}>", root.tag_name().name()), "expected the root element <robot>"));
+    }
+    let mut links = HashMap::new();
+    let mut joints = HashMap::new();
+    for child in root.children().filter(|n| n.is_element()) {
+        match child.tag_name().name() {
+            "link" => {
+                let Some(name) = child.attribute("name") else {
+                    return Err(err(file, Some(pos_of(child)), "<link>", "expected a name attribute"));
+                };
+                let inertial = child.children().find(|n| n.has_tag_name("inertial"));
+                let part = |tag: &str| inertial.and_then(|i| i.children().find(|n| n.has_tag_name(tag))).map(pos_of);
+                let facts = XmlLink {
+                    pos: pos_of(child),
+                    has_inertial: inertial.is_some(),
+                    mass_pos: part("mass"),
+                    inertia_pos: part("inertia"),
+                };
+                if links.insert(name.to_string(), facts).is_some() {
+                    return Err(err(file, Some(pos_of(child)), format!("link '{name}'"), "expected unique link names; this name is used twice"));
+                }
+            }
+            "joint" => {
+                let Some(name) = child.attribute("name") else {
+                    return Err(err(file, Some(pos_of(child)), "<joint>", "expected a name attribute"));
+                };
+                let limit = child.children().find(|n| n.has_tag_name("limit"));
+                let axis = child.children().find(|n| n.has_tag_name("axis"));
+                let dynamics = child.children().find(|n| n.has_tag_name("dynamics"));
+                let facts = XmlJoint {
+                    pos: pos_of(child),
+                    has_limit: limit.is_some(),
+                    limit_pos: limit.map(pos_of),
+                    axis_pos: axis.map(pos_of),
+                    dynamics_pos: dynamics.map(pos_of),
+                };
+                if joints.insert(name.to_string(), facts).is_some() {
+                    return Err(err(file, Some(pos_of(child)), format!("joint '{name}'"), "expected unique joint names; this name is used twice"));
+                }
+            }
+            _ => {} // <material>, <transmission>, <gazebo>, ... carry nothing we need
+        }
+    }
+    Ok(XmlFacts { links, joints })
+}
+
