@@ -349,12 +349,6 @@ impl Avr {
         self.raw.read_data(addr).unwrap_or(0)
     }
 
-    /// A little-endian 16-bit value at `addr` (e.g. OCR1A = 0x88), read
-    /// without the AVR's TEMP-register protocol.
-    pub fn read_data_u16(&self, addr: u16) -> u16 {
-        u16::from_le_bytes([self.read_data(addr), self.read_data(addr.wrapping_add(1))])
-    }
-
     /// Latency figures of every external interrupt the MCU has.
     pub fn irq_latency(&self) -> Vec<IrqLatency> {
         self.raw

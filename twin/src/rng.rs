@@ -2,9 +2,12 @@
 //!
 //! xoshiro256** (Blackman & Vigna, 2018) for the stream, SplitMix64 to expand a
 //! 64-bit seed into its 256-bit state (the seeding its authors recommend).
-//! Written out here so that the twin's noise never depends on the version of
-//! an external crate: the same seed gives the same bits on every machine and
-//! every release.
+//! Written out here, not taken from a crate, on purpose: the twin's noise
+//! and every campaign sample must never depend on the version of an
+//! external crate (a rand release that changed a distribution's algorithm
+//! would change every pinned campaign): the same seed gives the same bits
+//! on every machine and every release. It is pinned by the reference
+//! vectors of xoshiro256** and SplitMix64 (twin/tests/sensors_rng.rs).
 //!
 //! Streams for Monte Carlo campaigns come from [`Rng::derive`]: run `i` of a
 //! campaign seeded with `s` draws from `Rng::derive(s, i)`, which depends on

@@ -14,6 +14,14 @@
 //!
 //! These functions check shapes and finiteness, not definiteness or
 //! stabilisability: the `lqr` module does that before calling them.
+//!
+//! Hand-written on purpose: no well-kept Rust crate solves the CARE and the
+//! DARE with a cross term to this accuracy (nalgebra has the linear algebra,
+//! not the Riccati solvers). They are pinned by independent references —
+//! scalar closed forms, the Riccati difference recursion, quadrature of the
+//! sampled cost (controllers/tests/design_reference.rs) — by the builder's
+//! published gains to six figures (design_cartpole.rs) and by their
+//! residuals.
 
 use nalgebra::DMatrix;
 
