@@ -58,7 +58,7 @@ fn main() {
     let subnormal = args.iter().any(|a| a == "--subnormal");
     let sim_s = if quick { 20.0 } else { 100.0 };
     let rig = Rig::seed();
-    let def = PlantOptions::default_for(&rig);
+    let def = PlantOptions::default();
     println!(
         "closed loop, LQR every {} ms, ideal force; default: physics dt {} ms, {} solver iterations; {sim_s} s simulated per run",
         CONTROL_PERIOD_S * 1e3,

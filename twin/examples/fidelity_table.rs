@@ -8,7 +8,7 @@ use twin::plant::fidelity::{closed_loop, default_frictionless, free_swing_hangin
 
 fn main() {
     let rig = Rig::seed();
-    let base = default_frictionless(&rig);
+    let base = default_frictionless();
     let swing_e = swing_energy_j(&rig);
     println!("| physics dt (ms) | iterations | LQR max |Δθ| (rad) | LQR max |Δx| (m) | swing-from-hanging max |Δθ| (rad) | max |Δx| (m) | max |ΔE|/E_swing | fall-from-upright max |Δθ| (rad) | max |Δx| (m) |");
     println!("|---|---|---|---|---|---|---|---|---|");

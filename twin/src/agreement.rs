@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::sim::{Observer, Sample};
+use crate::sample::{Observer, Sample};
 
 /// The true trajectory of a run, for comparing two boards on one scenario.
 #[derive(Debug, Default, Clone)]

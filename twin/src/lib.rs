@@ -8,7 +8,7 @@
 //! ideal, software in the loop, the firmware in simavr, or a recorded log.
 //! [`sim`] wires them into one deterministic loop on the integer-nanosecond
 //! clock of [`time`]; [`metrics`], [`output`], [`record`] and [`agreement`]
-//! observe it. [`scenario`] files say what to run, [`suite`] runs a folder
+//! observe it through [`sample`]. [`scenario`] files say what to run, [`suite`] runs a folder
 //! of them, [`campaign`] validates gains over the rig's tolerances with the
 //! loop's [`margins`]. [`cli`] is the `twin` command line; its exit codes
 //! are [`error`]'s.
@@ -27,7 +27,9 @@ pub mod motion;
 pub mod output;
 pub mod plant;
 pub mod record;
+pub mod rig_choice;
 pub mod rng;
+pub mod sample;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;

@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use crate::motion::wrap_angle;
 use crate::scenario::Criteria;
-use crate::sim::{Observer, Sample};
+use crate::sample::{Observer, Sample};
 
 /// Default settle bands when a scenario gives none.
 pub const DEFAULT_SETTLE_BAND_THETA_RAD: f64 = 0.02;

@@ -31,7 +31,7 @@ use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, Spatial3DView, Text
 use rerun::{RecordingStream, TimeColumn};
 
 use crate::error::TwinError;
-use crate::sim::{Observer, Sample, SimEvent};
+use crate::sample::{Observer, Sample, SimEvent};
 
 /// The timeline every time-varying value lives on.
 pub const TIMELINE: &str = "sim_time";

@@ -1,25 +1,15 @@
-//! Golden tests of the `twin` binary (tests/golden/golden.rs says how they
+//! Golden tests of the `twin` binary (`test_support::golden` says how they
 //! work): every scenario in scenarios/ in SIL — the full trajectory's hash
-//! and the JSON summary — a 200-run validation campaign, and (feature `pil`)
-//! two runs on the firmware in simavr.
-
-use test_support::golden;
+//! and the JSON summary — and a 200-run validation campaign. The runs on
+//! the firmware are in golden_pil.rs.
 
 use serde_json::{Value, json};
+use test_support::golden;
+
+mod common;
+use common::run_digest;
 
 const TWIN: &str = env!("CARGO_BIN_EXE_twin");
-
-/// `twin run` on one scenario with CSV and JSON outputs: the exit code, the
-/// CSV's digest and the summary.
-fn run_digest(scenario: &str, extra: &[&str], dir: &std::path::Path) -> Value {
-    let csv = dir.join("run.csv");
-    let json = dir.join("run.json");
-    let mut args = vec!["run", scenario, "--quiet", "--csv", csv.to_str().unwrap(), "--json", json.to_str().unwrap()];
-    args.extend_from_slice(extra);
-    let (code, _, stderr) = golden::run(TWIN, &args);
-    assert!(code == 0 || code == 1, "twin run {scenario}: exit {code}: {stderr}");
-    json!({ "exit": code, "csv": golden::file_digest(&csv), "summary": golden::read_json(&json) })
-}
 
 #[test]
 fn every_scenario_in_sil_is_as_pinned() {
@@ -58,16 +48,4 @@ fn a_validation_campaign_of_200_runs_is_as_pinned() {
         }
     }
     golden::check("validate-200", &json!({ "exit": code, "report": golden::read_json(&json), "failure_scenarios": failures }));
-}
-
-#[cfg(feature = "pil")]
-#[test]
-fn two_runs_on_the_firmware_in_simavr_are_as_pinned() {
-    let test = "two_runs_on_the_firmware_in_simavr_are_as_pinned";
-    let (Some(balance), Some(startup)) = (test_support::pil_elf_or_skip(test, "balance"), test_support::pil_elf_or_skip(test, "startup")) else { return };
-    let (balance, startup) = (balance.to_str().unwrap().to_string(), startup.to_str().unwrap().to_string());
-    let dir = test_support::scratch("pil");
-    let a = run_digest("scenarios/balance-5deg.toml", &["--firmware", &balance], &dir);
-    let b = run_digest("scenarios/startup-sequence.toml", &["--firmware", &startup], &dir);
-    golden::check("pil-runs", &json!({ "balance-5deg": a, "startup-sequence": b }));
 }

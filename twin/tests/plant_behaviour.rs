@@ -8,7 +8,7 @@ use model::{Rig, State};
 use twin::plant::{AnalyticPlant, Plant, PlantInput, PlantOptions, RapierPlant};
 
 fn rapier(rig: &Rig, friction: bool) -> RapierPlant {
-    let o = PlantOptions::default_for(rig);
+    let o = PlantOptions::default();
     RapierPlant::new(rig, if friction { o } else { o.frictionless() })
 }
 
@@ -278,7 +278,7 @@ fn frictionless_free_cart_conserves_horizontal_momentum() {
 fn the_extra_cart_mass_slows_the_cart_like_a_heavier_cart() {
     let rig = Rig::seed();
     let extra = 0.05;
-    let opts = PlantOptions { extra_cart_mass_kg: extra, ..PlantOptions::default_for(&rig).frictionless() };
+    let opts = PlantOptions { extra_cart_mass_kg: extra, ..PlantOptions::default().frictionless() };
     let mut r = RapierPlant::new(&rig, opts);
     let mut a = AnalyticPlant::from_rig(&rig, false, extra, 1e-5);
     let s0 = State { theta_rad: PI, ..State::default() };

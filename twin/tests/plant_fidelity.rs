@@ -1,7 +1,7 @@
 //! Fidelity of the rapier plant against the analytic model integrated with a
 //! fine RK4 step (the reference), both frictionless with an ideal force.
 //!
-//! The asserting tests check the chosen default (`PlantOptions::default_for`)
+//! The asserting tests check the chosen default (`PlantOptions::default()`)
 //! against the bounds in docs/fidelity.md, computed here, not copied. The
 //! cases are `twin::plant::fidelity`'s; the whole table of docs/fidelity.md:
 //! `cargo run --release -p twin --example fidelity_table`.
@@ -17,7 +17,7 @@ const FREE_SWING_BOUND_RAD: f64 = 1e-2;
 #[test]
 fn default_meets_the_closed_loop_bound() {
     let rig = Rig::seed();
-    let e = closed_loop(&rig, default_frictionless(&rig));
+    let e = closed_loop(&rig, default_frictionless());
     println!("closed loop at the default: max |Δθ| = {:.3e} rad, max |Δx| = {:.3e} m", e.theta_rad, e.x_m);
     assert!(e.theta_rad <= CLOSED_LOOP_BOUND_RAD, "closed-loop θ error {:.3e} rad exceeds {CLOSED_LOOP_BOUND_RAD:e}", e.theta_rad);
 }
@@ -25,7 +25,7 @@ fn default_meets_the_closed_loop_bound() {
 #[test]
 fn default_meets_the_free_swing_bound_and_keeps_energy() {
     let rig = Rig::seed();
-    let e = free_swing_hanging(&rig, default_frictionless(&rig));
+    let e = free_swing_hanging(&rig, default_frictionless());
     let rel = e.energy_j / swing_energy_j(&rig);
     println!(
         "free swing from 30° off hanging at the default: max |Δθ| = {:.3e} rad, max |Δx| = {:.3e} m, max |ΔE| = {:.3e} J ({:.3e} of the swing energy)",

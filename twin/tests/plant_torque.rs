@@ -7,7 +7,7 @@ use twin::plant::{AnalyticPlant, Plant, PlantInput, PlantOptions, RapierPlant};
 #[test]
 fn a_torque_turns_the_pendulum_toward_increasing_theta_in_both_plants() {
     let rig = Rig::seed();
-    let opts = PlantOptions::default_for(&rig).frictionless();
+    let opts = PlantOptions::default().frictionless();
     let mut rapier = RapierPlant::new(&rig, opts);
     let mut analytic = AnalyticPlant::from_rig(&rig, false, 0.0, 1e-5);
     let hanging = State { theta_rad: std::f64::consts::PI, ..State::default() };

@@ -16,7 +16,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use model::Rig;
 use replay::ReplayError;
-use twin::cli::RigArgs;
+use twin::rig_choice::RigArgs;
 use replay::csvlog::{Column, CsvMapping, MappingFile, StepStart, read_csv};
 use replay::fwlog::{SegmentChoice, read_firmware_log};
 use replay::output::{json_summary, write_csv, write_rrd};

@@ -3,6 +3,9 @@
 
 use std::os::fd::FromRawFd;
 
+use serde_json::{Value, json};
+use test_support::golden;
+
 /// (master fd, slave path).
 pub fn open_pty() -> Option<(std::fs::File, String)> {
     let mut master: libc::c_int = -1;
@@ -45,3 +48,16 @@ pub fn wait_for_file(path: &std::path::Path, bound: std::time::Duration) {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// `replay` with `args`, CSV and JSON outputs in `dir`: the exit code, the
+/// CSV's digest and the summary.
+pub fn replay_digest(args: &[&str], dir: &std::path::Path) -> Value {
+    let csv = dir.join("replay.csv");
+    let json = dir.join("replay.json");
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend_from_slice(&["--quiet", "--csv", csv.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    let (code, _, stderr) = golden::run(env!("CARGO_BIN_EXE_replay"), &all);
+    assert!(code == 0 || code == 1, "replay {args:?}: exit {code}: {stderr}");
+    json!({ "exit": code, "csv": golden::file_digest(&csv), "summary": golden::read_json(&json) })
+}
+

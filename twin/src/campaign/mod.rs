@@ -70,7 +70,7 @@ impl Campaign {
         let header = crate::board::pil::read_header(elf)?;
         let needs = FirmwareNeeds { start: StartMode::Running, gains: Some(GainsHash::of(&self.k.map(|v| v as f32))) };
         needs.check(header.start_mode, header.gains_hash).map_err(|why| {
-            TwinError::Input(format!("--firmware {}: {why} (a campaign samples balance runs with the K under validation, {})", elf.display(), self.gains_source))
+            TwinError::Input(format!("{}: {why} (a campaign samples balance runs with the K under validation, {})", elf.display(), self.gains_source))
         })
     }
 

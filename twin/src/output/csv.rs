@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::mode_name;
 use crate::error::TwinError;
-use crate::sim::{Observer, Sample};
+use crate::sample::{Observer, Sample};
 
 /// Writes `t,x,xdot,theta,thetadot,force,pwm,mode`, one row per physics step
 /// or per `period_s`.

@@ -1,7 +1,7 @@
 //! What a run writes and prints: the CSV trace, the JSON summary, the
 //! human summary.
 
-use crate::sim::Sample;
+use crate::sample::Sample;
 
 mod csv;
 mod summary;

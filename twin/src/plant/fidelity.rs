@@ -79,7 +79,8 @@ pub fn swing_energy_j(rig: &Rig) -> f64 {
     p.pendulum_mass_kg * p.gravity_m_s2 * p.com_distance_m * (1.0 - DEG30.cos())
 }
 
-pub fn default_frictionless(rig: &Rig) -> PlantOptions {
-    PlantOptions::default_for(rig).frictionless()
+/// The twin's default plant without friction: what the cases measure.
+pub fn default_frictionless() -> PlantOptions {
+    PlantOptions::default().frictionless()
 }
 

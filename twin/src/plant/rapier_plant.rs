@@ -57,15 +57,14 @@ pub struct PlantOptions {
     pub flush_below: f64,
 }
 
-impl PlantOptions {
-    /// The defaults for `rig`: friction on, no extra cart mass (the actuator
-    /// adds it), [`DEFAULT_PHYSICS_DT_S`] with [`DEFAULT_SOLVER_ITERATIONS`]
-    /// iterations: the cheapest effective step in docs/fidelity.md that keeps
-    /// the closed-loop LQR run within 1e-4 rad of the RK4 reference and the
-    /// 10 s free swing about hanging within 1e-2 rad (tests in
-    /// twin/tests/plant_fidelity.rs recompute both). The rig is not used yet:
-    /// the defaults were measured on the seed rig.
-    pub fn default_for(_rig: &Rig) -> PlantOptions {
+/// The defaults: friction on, no extra cart mass (the actuator adds it),
+/// [`DEFAULT_PHYSICS_DT_S`] with [`DEFAULT_SOLVER_ITERATIONS`] iterations:
+/// the cheapest effective step in docs/fidelity.md that keeps the
+/// closed-loop LQR run within 1e-4 rad of the RK4 reference and the 10 s
+/// free swing about hanging within 1e-2 rad (twin/tests/plant_fidelity.rs
+/// recomputes both; measured on the seed rig).
+impl Default for PlantOptions {
+    fn default() -> PlantOptions {
         PlantOptions {
             friction: true,
             extra_cart_mass_kg: 0.0,
@@ -74,7 +73,9 @@ impl PlantOptions {
             flush_below: super::analytic_plant::FLUSH_BELOW,
         }
     }
+}
 
+impl PlantOptions {
     /// The same without friction (an ideal cart and hinge).
     pub fn frictionless(mut self) -> PlantOptions {
         self.friction = false;

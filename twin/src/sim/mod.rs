@@ -35,10 +35,9 @@ use crate::scenario::{ActuatorKind, ControllerKind, Engine};
 use crate::sensors::{EncoderNoise, SensorMode, SensorNoise, Sensors};
 use crate::time::{secs, to_ns};
 
-mod sample;
 mod setup;
 
-pub use sample::{EventKind, Fanout, Observer, Sample, SimEvent};
+pub use crate::sample::{EventKind, Fanout, Observer, Sample, SimEvent};
 pub use setup::{BoardSpec, SimSetup, TRACKING_BANDWIDTH_RAD_S};
 
 /// What a run produced.
@@ -122,7 +121,7 @@ impl<'s> Sim<'s> {
         }
         let mut plant: Box<dyn Plant> = match sc.plant.engine {
             Engine::Rapier => {
-                let opts = PlantOptions { friction: sc.plant.friction, extra_cart_mass_kg: extra_mass, physics_dt_s: dt, solver_iterations: setup.solver_iterations, ..PlantOptions::default_for(rig) };
+                let opts = PlantOptions { friction: sc.plant.friction, extra_cart_mass_kg: extra_mass, physics_dt_s: dt, solver_iterations: setup.solver_iterations, ..PlantOptions::default() };
                 Box::new(RapierPlant::new(rig, opts))
             }
             Engine::Analytic => Box::new(AnalyticPlant::from_rig(rig, sc.plant.friction, extra_mass, (dt / 40.0).min(2.5e-5))),

@@ -24,7 +24,7 @@ const CHUNK_CYCLES: u64 = 16_000;
 fn load(elf: &Path) -> Result<Avr, TwinError> {
     Avr::load(elf, "atmega328p", F_CPU_HZ).map_err(|e| match e {
         avrsim::AvrError::NoSimavr => TwinError::Input(format!(
-            "--firmware {}: this twin was built without processor-in-the-loop support: install libsimavr-dev and libelf-dev, then `cargo build --release -p twin --features pil` (docs/pil.md)",
+            "{}: this twin was built without processor-in-the-loop support: install libsimavr-dev and libelf-dev, then `cargo build --release -p twin --features pil` (docs/pil.md)",
             elf.display()
         )),
         e => TwinError::Input(format!("{}: {e}", elf.display())),
@@ -114,7 +114,7 @@ impl FirmwareBoard {
             header = board.take_uart().header;
         }
         let header = header.ok_or_else(|| no_header(elf))?;
-        needs.check(header.start_mode, header.gains_hash).map_err(|why| TwinError::Input(format!("--firmware {}: {why}", elf.display())))?;
+        needs.check(header.start_mode, header.gains_hash).map_err(|why| TwinError::Input(format!("{}: {why}", elf.display())))?;
         if expect_running {
             // The hand: 50 ms to the initial state, then 100 ms still.
             let from = board.avr.cycle();
@@ -149,7 +149,7 @@ impl FirmwareBoard {
                 last_mode = board.take_uart().records.last().map(|r| r.mode).or(last_mode);
             }
             if let Some(Mode::Killed(k)) = last_mode {
-                return Err(TwinError::Firmware(format!("--firmware {}: the firmware killed itself ({}) while the rig was moved into the initial state", elf.display(), k.as_str())));
+                return Err(TwinError::Firmware(format!("{}: the firmware killed itself ({}) while the rig was moved into the initial state", elf.display(), k.as_str())));
             }
             // t = 0 on one of the firmware's sample instants (the control
             // tick, latency before a PWM period starts), where a native
@@ -157,7 +157,7 @@ impl FirmwareBoard {
             // motion at the same times.
             let latency_cycles = header.latency_us as u64 * (F_CPU_HZ as u64 / 1_000_000);
             let Some(tp) = board.avr.timer_period(pin(wiring::PWM)).filter(|t| t.period_cycles > latency_cycles) else {
-                return Err(TwinError::Input(format!("--firmware {}: no timer drives the PWM pin ({}) after boot: is this the cart-pole firmware?", elf.display(), pin(wiring::PWM))));
+                return Err(TwinError::Input(format!("{}: no timer drives the PWM pin ({}) after boot: is this the cart-pole firmware?", elf.display(), pin(wiring::PWM))));
             };
             let now = board.avr.cycle();
             let mut tick = tp.start_cycle + tp.period_cycles - latency_cycles;
