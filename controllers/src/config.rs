@@ -20,8 +20,9 @@ pub struct Gains {
 /// Which velocity estimator the controller runs for both encoders.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum VelocityEstimatorKind {
-    /// The seed firmware's backward difference over the last 10 samples.
-    BackwardDifference,
+    /// A backward difference over the last `samples` samples (2..=10; the
+    /// seed firmware's spans 10).
+    BackwardDifference { samples: u8 },
     /// A steady-state α-β-γ tracking filter (see `estimator.rs`).
     Tracking(TrackingGains),
 }
@@ -119,7 +120,7 @@ impl ControllerConfig {
             centring_duty: 10,
             jog_duty: 5,
             jog_duration_us: 100_000,
-            velocity_estimator: VelocityEstimatorKind::BackwardDifference,
+            velocity_estimator: VelocityEstimatorKind::BackwardDifference { samples: 10 },
             gains: Gains { k: [9.35777, 2.05238, -0.968795, -1.56884], x_ref_m: 0.0 },
         }
     }

@@ -22,7 +22,8 @@ pub struct StateEstimate {
     pub x_dot_m_s: f32,
 }
 
-/// Number of samples the seed's backward difference spans (9 intervals).
+/// Number of samples the seed's backward difference spans (9 intervals),
+/// and the most any backward difference here spans (its ring's size).
 pub const BACKWARD_DIFFERENCE_SAMPLES: usize = 10;
 
 /// Microseconds → seconds. Division by the exactly representable 1e6 (not a
@@ -137,15 +138,32 @@ pub struct BackwardDifference {
     times_us: [u32; BACKWARD_DIFFERENCE_SAMPLES],
     /// Index of the newest sample; always < BACKWARD_DIFFERENCE_SAMPLES.
     newest: usize,
+    /// Intervals between the newest and the oldest sample used, 1..=9.
+    span: usize,
     velocity: f32,
 }
 
 impl BackwardDifference {
+    /// The seed's: over 10 samples.
     pub const fn new() -> Self {
+        Self::with_samples(BACKWARD_DIFFERENCE_SAMPLES as u8)
+    }
+
+    /// Over the last `samples` samples, held within 2..=10 (a rig with a
+    /// slower loop needs a shorter window for the same lag).
+    pub const fn with_samples(samples: u8) -> Self {
+        let samples = if samples < 2 {
+            2
+        } else if samples as usize > BACKWARD_DIFFERENCE_SAMPLES {
+            BACKWARD_DIFFERENCE_SAMPLES
+        } else {
+            samples as usize
+        };
         Self {
             positions: [0.0; BACKWARD_DIFFERENCE_SAMPLES],
             times_us: [0; BACKWARD_DIFFERENCE_SAMPLES],
             newest: 0,
+            span: samples - 1,
             velocity: 0.0,
         }
     }
@@ -175,7 +193,7 @@ impl BackwardDifference {
         self.positions[slot] = position;
         self.times_us[slot] = now_us;
         self.newest = slot;
-        let oldest = next_slot(slot);
+        let oldest = slot_back(slot, self.span);
         let dt_us = now_us.wrapping_sub(self.times_us[oldest]);
         // Right after a refill the span can be 0: keep the last estimate
         // rather than divide by zero.
@@ -197,6 +215,13 @@ impl BackwardDifference {
 #[inline]
 fn next_slot(slot: usize) -> usize {
     if slot + 1 < BACKWARD_DIFFERENCE_SAMPLES { slot + 1 } else { 0 }
+}
+
+/// The ring index `span` (< the ring's size) samples before `slot`; for the
+/// full span (9) it is the slot after `slot`, the oldest.
+#[inline]
+fn slot_back(slot: usize, span: usize) -> usize {
+    if slot >= span { slot - span } else { slot + BACKWARD_DIFFERENCE_SAMPLES - span }
 }
 
 impl Default for BackwardDifference {
@@ -335,8 +360,8 @@ pub enum VelocityEstimator {
 impl VelocityEstimator {
     pub const fn new(kind: VelocityEstimatorKind) -> Self {
         match kind {
-            VelocityEstimatorKind::BackwardDifference => {
-                Self::BackwardDifference(BackwardDifference::new())
+            VelocityEstimatorKind::BackwardDifference { samples } => {
+                Self::BackwardDifference(BackwardDifference::with_samples(samples))
             }
             VelocityEstimatorKind::Tracking(gains) => Self::Tracking(TrackingFilter::new(gains)),
         }

@@ -151,7 +151,7 @@ fn a_wrap_between_two_samples_gives_the_true_slope() {
 #[test]
 fn constant_velocity_is_recovered() {
     for kind in [
-        VelocityEstimatorKind::BackwardDifference,
+        VelocityEstimatorKind::BackwardDifference { samples: 10 },
         VelocityEstimatorKind::Tracking(TrackingGains::SEED_2MS),
     ] {
         let mut e = VelocityEstimator::new(kind);
@@ -167,7 +167,7 @@ fn constant_velocity_is_recovered() {
 #[test]
 fn refill_restarts_at_rest() {
     for kind in [
-        VelocityEstimatorKind::BackwardDifference,
+        VelocityEstimatorKind::BackwardDifference { samples: 10 },
         VelocityEstimatorKind::Tracking(TrackingGains::SEED_2MS),
     ] {
         let mut e = VelocityEstimator::new(kind);
@@ -214,4 +214,25 @@ fn tracking_filter_position_follows_the_signal() {
     }
     assert!((tf.position() - 0.1).abs() < 1e-5);
     assert!(tf.velocity().abs() < 1e-4);
+}
+
+#[test]
+fn a_shorter_backward_difference_spans_its_own_window() {
+    // x = t² sampled every 10 ms: over 2 samples the estimate is the slope
+    // of the last interval, over 3 of the last two, over 10 of the last nine.
+    let x = |k: u32| (k as f32 * 0.01) * (k as f32 * 0.01);
+    for samples in [2u8, 3, 10] {
+        let mut bd = BackwardDifference::with_samples(samples);
+        bd.refill(0.0, 0);
+        let mut v = 0.0;
+        for k in 1..=20u32 {
+            v = bd.update(x(k), k * 10_000);
+        }
+        let span = samples as u32 - 1;
+        let expected = (x(20) - x(20 - span)) / (span as f32 * 0.01);
+        assert!((v - expected).abs() < 1e-4, "{samples} samples: {v} vs {expected}");
+    }
+    // Out-of-range windows are held to the ring: 1 → 2, 12 → 10.
+    assert_eq!(BackwardDifference::with_samples(1), BackwardDifference::with_samples(2));
+    assert_eq!(BackwardDifference::with_samples(12), BackwardDifference::new());
 }

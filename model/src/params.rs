@@ -63,8 +63,10 @@ pub enum Sampling {
     Fixed,
     /// Uniform within value ± tol (never below 0).
     Uniform,
-    /// Takes the value drawn for the named key (in SI units the back-EMF
-    /// constant is the torque constant: one draw for both).
+    /// Drawn together with the named key: the same relative deviation from
+    /// its nominal value (the back-EMF and torque constants of one motor
+    /// move together; equal in SI for an ideal motor, published apart for
+    /// some rigs).
     SameAs(&'static str),
 }
 
@@ -185,6 +187,8 @@ pub static PARAMS: &[ParamDef] = &[
     profile!("pwm.duty_cap_counts", pwm.duty_cap_counts, Count, Fixed),
     profile!("pwm.frequency_hz", pwm.frequency_hz, Positive, Fixed),
     profile!("driver.voltage_drop_v", driver.voltage_drop_v, NonNegative, Uniform),
+    profile!("driver.offset_positive_counts", driver.offset_positive_counts, WholeNonNegative, Fixed),
+    profile!("driver.offset_negative_counts", driver.offset_negative_counts, WholeNonNegative, Fixed),
     profile!("motor.torque_constant_n_m_a", motor.torque_constant_n_m_a, Positive, Uniform),
     profile!("motor.back_emf_v_s_rad", motor.back_emf_v_s_rad, Positive, SameAs("motor.torque_constant_n_m_a")),
     profile!("motor.resistance_ohm", motor.resistance_ohm, Positive, Uniform),

@@ -74,6 +74,28 @@ pub struct Driver {
     queue: VecDeque<(u64, DriveCommand)>,
     drive: Drive,
     pulses: Option<Pulses>,
+    offsets: DutyOffsets,
+}
+
+/// Counts a driver adds to the magnitude of every non-zero written duty,
+/// per direction (dead-band compensation built into some drivers; rig.toml
+/// `driver.offset_*_counts`). Pins driven directly (PIL) bypass it: there
+/// the firmware's own pulses reach the motor.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DutyOffsets {
+    pub positive_counts: i16,
+    pub negative_counts: i16,
+}
+
+impl DutyOffsets {
+    /// `duty` with its direction's offset added, within ±`full`.
+    pub fn apply(&self, duty: i16, full: i16) -> i16 {
+        match duty.signum() {
+            1 => duty.saturating_add(self.positive_counts).min(full),
+            -1 => duty.saturating_sub(self.negative_counts).max(-full),
+            _ => 0,
+        }
+    }
 }
 
 /// Nanoseconds of AVR time from a cycle count at the contract's 16 MHz
@@ -100,7 +122,22 @@ impl Driver {
     /// `full_duty`: the PWM's resolution in counts; `period_ns`: the PWM
     /// (= control) period; `direction_low_is_positive_x`: the rig's wiring.
     pub fn new(model: PwmModel, full_duty: i16, period_ns: u64, direction_low_is_positive_x: bool) -> Driver {
-        Driver { model, full_duty, period_ns: period_ns.max(1), direction_low_is_positive_x, queue: VecDeque::new(), drive: Drive::default(), pulses: None }
+        Driver {
+            model,
+            full_duty,
+            period_ns: period_ns.max(1),
+            direction_low_is_positive_x,
+            queue: VecDeque::new(),
+            drive: Drive::default(),
+            pulses: None,
+            offsets: DutyOffsets::default(),
+        }
+    }
+
+    /// The driver adds `offsets` to every written non-zero duty.
+    pub fn with_offsets(mut self, offsets: DutyOffsets) -> Driver {
+        self.offsets = offsets;
+        self
     }
 
     /// Queues what a board drives from `at_ns` on (in time order).
@@ -168,6 +205,7 @@ impl Driver {
         match command {
             DriveCommand::Duty { duty, force_n } => {
                 self.drive.force_n = force_n;
+                let duty = self.offsets.apply(duty, self.full_duty);
                 match self.model {
                     PwmModel::Average => {
                         self.drive.duty = duty;
@@ -218,6 +256,17 @@ mod tests {
                 _ => return out,
             }
         }
+    }
+
+    #[test]
+    fn offsets_widen_non_zero_duties_per_direction_and_stay_in_range() {
+        let o = DutyOffsets { positive_counts: 17, negative_counts: 13 };
+        assert_eq!((o.apply(0, 255), o.apply(10, 255), o.apply(-10, 255)), (0, 27, -23));
+        assert_eq!((o.apply(250, 255), o.apply(-250, 255)), (255, -255));
+        let mut d = Driver::new(PwmModel::Average, 255, 2_000_000, true).with_offsets(o);
+        d.push(0, DriveCommand::Duty { duty: 1, force_n: 0.0 });
+        d.advance_to(0);
+        assert_eq!(d.drive().duty, 18);
     }
 
     #[test]

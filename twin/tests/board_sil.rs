@@ -96,9 +96,19 @@ fn estimator_choices_and_errors() {
     let e = controller_config(&bare, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("no hardware profile") && e.contains("rig.toml") && e.contains("seed"), "{e}");
 
-    // A profile whose velocity window the controller cannot run.
+    // A profile whose velocity window the controller cannot run (its ring
+    // holds 10 samples; a window spans at least 2)...
+    let mut short = Rig::seed();
+    short.hardware.as_mut().unwrap().control.velocity_window_samples.value = 1.0;
+    let e = controller_config(&short, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
+    assert!(e.contains("velocity_window_samples = 1"), "{e}");
+    // ...while any window from 2 to 10 samples runs.
+    let mut eight = Rig::seed();
+    eight.hardware.as_mut().unwrap().control.velocity_window_samples.value = 8.0;
+    let c = controller_config(&eight, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
+    assert_eq!(c.velocity_estimator, VelocityEstimatorKind::BackwardDifference { samples: 8 });
     let mut odd = Rig::seed();
-    odd.hardware.as_mut().unwrap().control.velocity_window_samples.value = 8.0;
+    odd.hardware.as_mut().unwrap().control.velocity_window_samples.value = 11.0;
     let e = controller_config(&odd, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();
     assert!(e.contains("velocity_window_samples"), "{e}");
     assert!(controller_config(&odd, SEED_K, 0.002, EstimatorChoice::TrackingBandwidth { bandwidth_rad_s: 60.0 }).is_ok());

@@ -93,11 +93,11 @@ fn config_of(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoi
     let velocity_estimator = match estimator {
         EstimatorChoice::BackwardDifference => {
             let window = h.control.velocity_window_samples.value;
-            if window != BACKWARD_DIFFERENCE_SAMPLES as f64 {
+            if !(2.0..=BACKWARD_DIFFERENCE_SAMPLES as f64).contains(&window) {
                 return Err(format!(
-                    "control.velocity_window_samples = {window}: the controller's backward difference is fixed at {BACKWARD_DIFFERENCE_SAMPLES} samples; choose the tracking estimator or change the profile"));
+                    "control.velocity_window_samples = {window}: the controller's backward difference spans 2 to {BACKWARD_DIFFERENCE_SAMPLES} samples; choose the tracking estimator or change the profile"));
             }
-            VelocityEstimatorKind::BackwardDifference
+            VelocityEstimatorKind::BackwardDifference { samples: window as u8 }
         }
         EstimatorChoice::TrackingBandwidth { bandwidth_rad_s } => {
             if !(bandwidth_rad_s.is_finite() && bandwidth_rad_s > 0.0) {
@@ -171,7 +171,7 @@ pub fn config_rust_expr(config: &ControllerConfig) -> String {
         format!("::controllers::EncoderConfig {{ counts_per_rev: {}_i32, sign: {}_i8 }}", e.counts_per_rev, e.sign)
     }
     let estimator = match config.velocity_estimator {
-        VelocityEstimatorKind::BackwardDifference => "::controllers::VelocityEstimatorKind::BackwardDifference".to_string(),
+        VelocityEstimatorKind::BackwardDifference { samples } => format!("::controllers::VelocityEstimatorKind::BackwardDifference {{ samples: {samples}_u8 }}"),
         VelocityEstimatorKind::Tracking(g) => format!(
             "::controllers::VelocityEstimatorKind::Tracking(::controllers::estimator::TrackingGains {{ alpha: {}, beta: {}, gamma: {} }})",
             f(g.alpha), f(g.beta), f(g.gamma)),

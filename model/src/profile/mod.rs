@@ -82,6 +82,11 @@ impl Param {
     pub fn new(value: f64, tol: f64, source: Source) -> Param {
         Param { value, tol, source, note: None, value_span: 0..0, tol_span: 0..0 }
     }
+
+    /// The default of an optional setting a profile leaves out: 0, exactly.
+    pub fn zero_assumed() -> Param {
+        Param::new(0.0, 0.0, Source::Assumed)
+    }
 }
 
 #[derive(Deserialize)]
@@ -152,12 +157,44 @@ pub struct Pwm {
     pub frequency_hz: Param,
 }
 
+/// What the rig's controller commands, and so what its logs record as the
+/// command: a signed PWM duty in counts, or a motor voltage that its board
+/// turns into a duty on the supply (duty = V / supply × resolution).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+pub enum CommandUnit {
+    #[default]
+    #[serde(rename = "pwm-counts")]
+    PwmCounts,
+    #[serde(rename = "volts")]
+    Volts,
+}
+
+impl CommandUnit {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            CommandUnit::PwmCounts => "pwm-counts",
+            CommandUnit::Volts => "volts",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Driver {
     /// Whether a LOW direction pin drives the cart toward +x.
     pub direction_low_is_positive_x: bool,
+    /// What the rig's controller commands (default: PWM counts).
+    #[serde(default)]
+    pub command: CommandUnit,
     pub voltage_drop_v: Param,
+    /// Counts the driver adds to the magnitude of every non-zero command
+    /// toward +x (a dead-band compensation some drivers build in, e.g.
+    /// pendule_pi's); default 0.
+    #[serde(default = "Param::zero_assumed")]
+    pub offset_positive_counts: Param,
+    /// The same toward −x.
+    #[serde(default = "Param::zero_assumed")]
+    pub offset_negative_counts: Param,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]

@@ -120,6 +120,24 @@ impl Default for CampaignLimits {
     }
 }
 
+/// How far short of the track-end kill line a campaign run must stay by
+/// default, m (the seed's 0.30 m against its 0.3625 m line).
+pub const DEFAULT_X_MARGIN_M: f64 = 0.0625;
+
+impl CampaignLimits {
+    /// The defaults for `rig`: |x| must stay [`DEFAULT_X_MARGIN_M`] short of
+    /// its track-end kill line, and never above 0.30 m (a longer track does
+    /// not make a wider excursion acceptable).
+    pub fn for_rig(rig: &Rig) -> CampaignLimits {
+        let mut l = CampaignLimits::default();
+        if let Some(h) = rig.hardware.as_ref() {
+            let kill_m = rig.mechanics.travel_half_m - h.safety.kill_margin_m.value;
+            l.max_abs_x_m = (kill_m - DEFAULT_X_MARGIN_M).min(l.max_abs_x_m);
+        }
+        l
+    }
+}
+
 /// One run's outcome, as kept in the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
@@ -154,8 +172,11 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
                 overrides.insert(def.key.to_string(), rng.uniform((v - tol).max(0.0), v + tol));
             }
             Sampling::SameAs(other) => {
-                let v = *overrides.get(other).ok_or_else(|| TwinError::Input(format!("{} follows {other}, which is not sampled before it", def.key)))?;
-                overrides.insert(def.key.to_string(), v);
+                let drawn = *overrides.get(other).ok_or_else(|| TwinError::Input(format!("{} follows {other}, which is not sampled before it", def.key)))?;
+                let nominal = |key: &str| rig.nominal_and_tol(key).map(|(v, _)| v).ok_or_else(|| TwinError::Input(format!("rig '{}' has no value for {key}", rig.id)));
+                // The same relative deviation (exactly the draw when the two
+                // nominal values are equal: the ratio is 1).
+                overrides.insert(def.key.to_string(), drawn * (nominal(def.key)? / nominal(other)?));
             }
         }
     }

@@ -78,7 +78,7 @@ pub struct CampaignArgs {
     /// Minimum pass rate for "safe to flash".
     #[arg(long, default_value_t = 0.99)]
     pub min_pass_rate: f64,
-    /// A run fails when |x| exceeds this, m (default 0.30: short of the 0.3625 m kill margin).
+    /// A run fails when |x| exceeds this, m (default: 0.0625 m short of the rig's track-end kill line, at most 0.30 m; 0.30 on the seed).
     #[arg(long, value_name = "M")]
     pub max_abs_x: Option<f64>,
     /// A run fails when |θ| exceeds this, rad (default 0.25).
@@ -234,7 +234,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     if rig.hardware.is_none() {
         return Err(TwinError::Input(format!("rig '{}' has no hardware profile: a campaign samples within rig.toml's tolerances; use --rig DIR", rig.id)));
     }
-    let mut limits = CampaignLimits::default();
+    let mut limits = CampaignLimits::for_rig(&rig);
     for (flag, v, slot) in [("--max-abs-x", a.max_abs_x, &mut limits.max_abs_x_m), ("--max-abs-theta", a.max_abs_theta, &mut limits.max_abs_theta_rad)] {
         if let Some(v) = v {
             if !(v.is_finite() && v > 0.0) {

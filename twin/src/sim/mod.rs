@@ -26,7 +26,7 @@ use model::State;
 use crate::actuator::{Actuator, ActuatorKind as ActKind, ActuatorOutput};
 use crate::board::{Board, BoardOutput, ControlReport, IdealBoard, SilBoard, TickSchedule, Unpowered, World};
 use crate::disturbance::{Disturbances, hand_torque};
-use crate::driver::Driver;
+use crate::driver::{Driver, DutyOffsets};
 use crate::error::TwinError;
 use crate::metrics::{CriterionResult, Metrics, evaluate};
 use crate::motion::StepMotion;
@@ -171,7 +171,11 @@ impl<'s> Sim<'s> {
         let h = rig.hardware.as_ref();
         let full_duty = h.map_or(255, |h| h.pwm.resolution_counts.value as i16);
         let full_duty = setup.config.map_or(full_duty, |c| c.pwm_max);
-        let driver = Driver::new(setup.pwm, full_duty, period_ns, h.is_none_or(|h| h.driver.direction_low_is_positive_x));
+        let offsets = h.map_or(DutyOffsets::default(), |h| DutyOffsets {
+            positive_counts: h.driver.offset_positive_counts.value as i16,
+            negative_counts: h.driver.offset_negative_counts.value as i16,
+        });
+        let driver = Driver::new(setup.pwm, full_duty, period_ns, h.is_none_or(|h| h.driver.direction_low_is_positive_x)).with_offsets(offsets);
         let dt_ns = to_ns(dt);
         let end_ns = to_ns(sc.duration_s);
         Ok(Sim {
