@@ -8,12 +8,16 @@
 //! - [`predict`], [`fit`], [`run`], [`metrics`]: the twin (its own loop)
 //!   driven open- or closed-loop by a recording, the builder's first-order
 //!   fit as a baseline, and the comparison.
+//! - [`pieces`], [`piecewise`], [`baseline`]: a log cut into segments or
+//!   short-horizon windows, each predicted from its logged start by the
+//!   twin, by the rig builder's own model and by holding the start.
 //! - [`error`]: what can go wrong, and the exit codes.
 //! - [`output`]: JSON, CSV and Rerun outputs; [`serial`]: capture from a
 //!   serial port.
 //!
 //! The `replay` binary puts them on the command line (docs/replay.md).
 
+pub mod baseline;
 pub mod capture;
 pub mod csvlog;
 pub mod error;
@@ -21,6 +25,8 @@ pub mod fit;
 pub mod fwlog;
 pub mod metrics;
 pub mod output;
+pub mod pieces;
+pub mod piecewise;
 pub mod predict;
 pub mod run;
 pub mod schedule;

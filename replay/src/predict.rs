@@ -131,11 +131,20 @@ fn check_complete(reports: &[ControlReport], n: usize) -> Result<(), ReplayError
 /// Open-loop: the recorded duties, `latency_s` after their samples, from
 /// `twin.initial`; `t_s` from the first sample.
 pub fn open_loop(twin: &ReplayTwin, t_s: &[f64], duty: &[i16], latency_s: f64) -> Result<Prediction, ReplayError> {
+    open_loop_from(twin, t_s, duty, latency_s, None)
+}
+
+/// [`open_loop`] with `duty_before` acting until the first sample's duty
+/// does (a piece cut from the middle of a log).
+pub fn open_loop_from(twin: &ReplayTwin, t_s: &[f64], duty: &[i16], latency_s: f64, duty_before: Option<i16>) -> Result<Prediction, ReplayError> {
     let n = t_s.len().min(duty.len());
     let t0 = t_s.first().copied().unwrap_or(0.0);
     let samples: Vec<(u64, i16)> = t_s.iter().zip(duty).map(|(t, d)| (to_ns(t - t0), *d)).collect();
     let setup = twin.setup(t_s.last().map_or(0.0, |t| t - t0))?;
-    let board = LogBoard::new(samples, to_ns(latency_s.max(0.0)));
+    let mut board = LogBoard::new(samples, to_ns(latency_s.max(0.0)));
+    if let Some(d) = duty_before {
+        board = board.with_initial_duty(d);
+    }
     let mut reports = Reports(Vec::with_capacity(n));
     Sim::with_board(&setup, Box::new(board))?.run(&mut [&mut reports])?;
     check_complete(&reports.0, n)?;

@@ -14,7 +14,13 @@ pub enum Piece {
 
 /// Walks the samples `t_s` (increasing) with the commands `duty`
 /// (same length) applied `latency_s` after their sample.
-pub fn walk(t_s: &[f64], duty: &[i16], latency_s: f64, mut f: impl FnMut(Piece)) {
+pub fn walk(t_s: &[f64], duty: &[i16], latency_s: f64, f: impl FnMut(Piece)) {
+    walk_from(t_s, duty, latency_s, 0, f)
+}
+
+/// [`walk`] with `initial` acting until the first command does (a piece
+/// cut from the middle of a log).
+pub fn walk_from(t_s: &[f64], duty: &[i16], latency_s: f64, initial: i16, mut f: impl FnMut(Piece)) {
     let n = t_s.len().min(duty.len());
     if n == 0 {
         return;
@@ -22,7 +28,7 @@ pub fn walk(t_s: &[f64], duty: &[i16], latency_s: f64, mut f: impl FnMut(Piece))
     let latency = if latency_s.is_finite() && latency_s > 0.0 { latency_s } else { 0.0 };
     let switch = |k: usize| t_s[k] + latency;
     let mut now = t_s[0];
-    let mut active: i16 = 0;
+    let mut active: i16 = initial;
     let mut k = 0;
     while k < n && switch(k) <= now {
         active = duty[k];

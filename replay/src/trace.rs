@@ -28,14 +28,30 @@ pub struct Trace {
     pub format: &'static str,
     /// Sample times from the first sample, s (strictly increasing).
     pub t_s: Vec<f64>,
-    /// Cart position relative to the first sample, m, along the rig's +x.
+    /// Cart position relative to the first sample, m, along the rig's +x
+    /// (all 0 when the log has none: a cart held still).
     pub x_m: Vec<f64>,
+    /// The first sample's position from the track centre, m, when the log
+    /// gives absolute positions.
+    pub x_start_m: Option<f64>,
+    /// Whether the log recorded the cart's position.
+    pub x_recorded: bool,
     /// Pendulum angle (project convention: 0 upright, π hanging), rad.
     pub theta_rad: Option<Vec<f64>>,
     /// Signed duty (counts of 255, + toward +x) from each sample to the next.
     pub duty: Vec<i16>,
     /// The duty came from the file (false: a constant given on the command line).
     pub duty_recorded: bool,
+    /// The command as logged, in its own unit (CSV command columns).
+    pub command_raw: Option<Vec<f64>>,
+    /// A key whose change starts a new segment (a packet number).
+    pub segment_key: Option<Vec<i64>>,
+    /// The logger's error flag per sample.
+    pub error_flag: Option<Vec<bool>>,
+    /// Whether the rig's driver offsets were active in the recording.
+    pub driver_offsets: bool,
+    /// The cart was held still (free swings).
+    pub cart_held: bool,
     /// The controller's mode per sample (firmware logs).
     pub modes: Option<Vec<Mode>>,
     /// Where the command step begins (constant-duty CSV), s.

@@ -12,16 +12,30 @@ pub struct LogBoard {
     samples: Vec<(u64, i16)>,
     latency_ns: u64,
     next: usize,
+    /// The duty already acting at the start (a window cut from the middle of
+    /// a log: the previous sample's command holds until the latency has
+    /// passed), not yet written.
+    initial_duty: Option<i16>,
 }
 
 impl LogBoard {
     pub fn new(samples: Vec<(u64, i16)>, latency_ns: u64) -> LogBoard {
-        LogBoard { samples, latency_ns, next: 0 }
+        LogBoard { samples, latency_ns, next: 0, initial_duty: None }
+    }
+
+    /// Starts with `duty` acting (instead of 0) until the first sample's
+    /// command takes over.
+    pub fn with_initial_duty(mut self, duty: i16) -> LogBoard {
+        self.initial_duty = Some(duty);
+        self
     }
 }
 
 impl Board for LogBoard {
     fn advance(&mut self, mut world: World<'_>, out: &mut BoardOutput) -> Result<(), TwinError> {
+        if let Some(duty) = self.initial_duty.take() {
+            out.drive.push((0, DriveCommand::Duty { duty, force_n: 0.0 }));
+        }
         while let Some(&(t, duty)) = self.samples.get(self.next).filter(|(t, _)| *t < world.motion.t1_ns) {
             self.next += 1;
             let state = world.motion.at(t);
