@@ -116,3 +116,59 @@ fn rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), String> {
     rec.flush_blocking().map_err(err)?;
     Ok(())
 }
+
+/// A Rerun recording of a piecewise replay: the log, the twin's and the
+/// builder's predictions (gaps between pieces), their errors, the duty.
+pub fn write_pieces_rrd(path: &Path, trace: &Trace, r: &crate::piecewise::PiecewiseReplay) -> Result<(), ReplayError> {
+    pieces_rrd(path, trace, r).map_err(|e| ReplayError::io(path, e))
+}
+
+fn pieces_rrd(path: &Path, trace: &Trace, r: &crate::piecewise::PiecewiseReplay) -> Result<(), String> {
+    let rec = rerun::RecordingStreamBuilder::new("cartpole-replay")
+        .recording_name(format!("replay {} (pieces)", trace.source))
+        .save(path)
+        .map_err(|e| format!("cannot write the recording: {e}"))?;
+    let blueprint = Blueprint::new(Vertical::new([
+        TimeSeriesView::new("cart position x [m]").with_origin("/replay/x").into(),
+        TimeSeriesView::new("pendulum angle θ [rad]").with_origin("/replay/theta").into(),
+        TimeSeriesView::new("errors").with_origin("/replay/error").into(),
+        TimeSeriesView::new("duty [counts]").with_origin("/replay/duty").into(),
+        TextLogView::new("notes").with_origin("/replay/notes").into(),
+    ]));
+    blueprint.send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
+    // Only the samples a piece predicted, so the viewer draws each piece
+    // from its own start and leaves the gaps empty.
+    let s = &r.series;
+    let scored: Vec<usize> = (0..trace.len()).filter(|&i| s.x_twin[i].is_finite()).collect();
+    let send = |entity: &str, at: &[usize], values: Vec<f64>| -> Result<(), String> {
+        let time = TimeColumn::new_duration_secs(TIMELINE, at.iter().map(|&i| trace.t_s[i]));
+        rec.send_columns(entity, [time], rerun::Scalars::new(values).columns_of_unit_batches().map_err(err)?).map_err(err)
+    };
+    let all: Vec<usize> = (0..trace.len()).collect();
+    let pick = |v: &[f64]| scored.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    if trace.x_recorded {
+        send("replay/x/recorded", &all, s.x_logged.clone())?;
+        send("replay/x/twin", &scored, pick(&s.x_twin))?;
+        send("replay/error/x_twin", &scored, scored.iter().map(|&i| s.x_twin[i] - s.x_logged[i]).collect())?;
+        if r.builder.is_some() {
+            send("replay/x/builder", &scored, pick(&s.x_builder))?;
+        }
+    }
+    if let Some(th) = &trace.theta_rad {
+        send("replay/theta/recorded", &all, th.clone())?;
+        send("replay/theta/twin", &scored, pick(&s.theta_twin))?;
+        send("replay/error/theta_twin", &scored, scored.iter().map(|&i| s.theta_twin[i] - th[i]).collect())?;
+        if r.builder.is_some() {
+            send("replay/theta/builder", &scored, pick(&s.theta_builder))?;
+        }
+    }
+    send("replay/duty/recorded", &all, trace.duty.iter().map(|d| *d as f64).collect())?;
+    for (name, color) in [("replay/x/recorded", [30, 30, 30]), ("replay/x/twin", [220, 90, 20]), ("replay/x/builder", [40, 110, 220]), ("replay/theta/recorded", [30, 30, 30]), ("replay/theta/twin", [220, 90, 20]), ("replay/theta/builder", [40, 110, 220])] {
+        rec.log_static(name, &rerun::SeriesLines::new().with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])).map_err(err)?;
+    }
+    for note in &r.notes {
+        rec.log_static("replay/notes", &rerun::TextLog::new(note.as_str())).map_err(err)?;
+    }
+    rec.flush_blocking().map_err(err)?;
+    Ok(())
+}

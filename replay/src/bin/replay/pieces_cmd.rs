@@ -180,8 +180,8 @@ pub fn run(a: &RunArgs, trace: &Trace, rig: &Rig, rig_dir: Option<&Path>, cut: C
     if let Some(p) = &a.csv {
         write_series(p, trace, &r)?;
     }
-    if a.rrd.is_some() {
-        eprintln!("replay: --rrd is not written for piecewise replays yet (use --csv)");
+    if let Some(p) = &a.rrd {
+        replay::output::write_pieces_rrd(p, trace, &r)?;
     }
     Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
