@@ -493,8 +493,19 @@ impl LogAnalyzer {
 
 /// Reads a whole log from `input` in 64 KiB chunks, handing each good item
 /// to `f`. Memory stays constant whatever the size.
-pub fn read_log<R: Read>(mut input: R, first_lines_limit: usize, mut f: impl FnMut(Item)) -> std::io::Result<LogAnalyzer> {
+pub fn read_log<R: Read>(input: R, first_lines_limit: usize, mut f: impl FnMut(Item)) -> std::io::Result<LogAnalyzer> {
     let mut analyzer = LogAnalyzer::new(first_lines_limit);
+    split_lines(input, |no, raw| {
+        if let Some(item) = analyzer.line(no, raw) {
+            f(item);
+        }
+    })?;
+    Ok(analyzer)
+}
+
+/// Splits everything `input` gives into lines, read in 64 KiB chunks (so
+/// memory stays constant), handing each to `f` with its 1-based number.
+pub fn split_lines<R: Read>(mut input: R, mut f: impl FnMut(u64, RawLine<'_>)) -> std::io::Result<()> {
     let mut splitter = LineSplitter::new();
     let mut chunk = vec![0u8; 64 * 1024];
     loop {
@@ -504,16 +515,8 @@ pub fn read_log<R: Read>(mut input: R, first_lines_limit: usize, mut f: impl FnM
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e) => return Err(e),
         };
-        splitter.push(&chunk[..n], |no, raw| {
-            if let Some(item) = analyzer.line(no, raw) {
-                f(item);
-            }
-        });
+        splitter.push(&chunk[..n], &mut f);
     }
-    splitter.finish(|no, raw| {
-        if let Some(item) = analyzer.line(no, raw) {
-            f(item);
-        }
-    });
-    Ok(analyzer)
+    splitter.finish(&mut f);
+    Ok(())
 }

@@ -2,8 +2,8 @@
 //! from a fixed vocabulary ([`mapping`]), units, signs and offsets, and a
 //! command source (a command column or a constant duty).
 //!
-//! Read line by line through the same bounded [`LineSplitter`] as firmware
-//! logs. A first row that is not numbers is a column header; it must have
+//! Read line by line through the same bounded splitter as firmware logs
+//! (`serial_log::stream::split_lines`). A first row that is not numbers is a column header; it must have
 //! as many fields as the mapping has columns. After it, every row must be
 //! well formed and later than the one before: a row that is not (another
 //! field count, a field that is not a number, time running backwards) is an
@@ -15,7 +15,7 @@
 use std::io::Read;
 
 use crate::error::ReplayError;
-use crate::stream::{DamageKind, DamageReport, LineSplitter, RawLine};
+use crate::stream::{DamageKind, DamageReport, RawLine, split_lines};
 use crate::trace::Trace;
 
 pub mod mapping;
@@ -92,10 +92,9 @@ struct Columns {
 }
 
 /// Reads a CSV log into a trace. `source` names it in errors and the report.
-pub fn read_csv<R: Read>(mut input: R, mapping: &CsvMapping, source: &str, first_lines_limit: usize) -> Result<Trace, ReplayError> {
+pub fn read_csv<R: Read>(input: R, mapping: &CsvMapping, source: &str, first_lines_limit: usize) -> Result<Trace, ReplayError> {
     mapping.validate()?;
     let mut damage = DamageReport::new(first_lines_limit);
-    let mut splitter = LineSplitter::new();
     let mut c = Columns::default();
     let has = |p: fn(Column) -> bool| mapping.columns.iter().any(|c| p(*c));
     let (has_x, has_theta, has_command) = (has(Column::is_x), has(Column::is_theta), has(Column::is_command));
@@ -167,17 +166,7 @@ pub fn read_csv<R: Read>(mut input: R, mapping: &CsvMapping, source: &str, first
         c.segment.push(row.segment.unwrap_or(0));
         c.error.push(row.error);
     };
-    let mut chunk = vec![0u8; 64 * 1024];
-    loop {
-        let n = match input.read(&mut chunk) {
-            Ok(0) => break,
-            Ok(n) => n,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-            Err(e) => return Err(ReplayError::Log(format!("{source}: {e}"))),
-        };
-        splitter.push(&chunk[..n], &mut handle);
-    }
-    splitter.finish(&mut handle);
+    split_lines(input, &mut handle).map_err(|e| ReplayError::Log(format!("{source}: {e}")))?;
     if let Some(e) = fault {
         return Err(e);
     }
