@@ -110,7 +110,8 @@ impl BuilderModel {
             }
         }
         let p = &m.pendulum;
-        if p.inertia_pivot_kg_m2 < p.mass_kg * p.com_distance_m * p.com_distance_m {
+        // A point mass has exactly m·l² (to rounding).
+        if p.inertia_pivot_kg_m2 < p.mass_kg * p.com_distance_m * p.com_distance_m * (1.0 - 1e-9) {
             return Err(ReplayError::Input(format!(
                 "{}: pendulum.inertia_pivot_kg_m2 = {}: expected at least m·l² = {} (inertia about the pivot)",
                 file.display(), p.inertia_pivot_kg_m2, p.mass_kg * p.com_distance_m * p.com_distance_m)));
@@ -126,6 +127,13 @@ impl BuilderModel {
             }
         }
         Ok(m)
+    }
+
+    /// The model for a recording without the pendulum: the cart law alone.
+    pub fn without_pendulum(&self) -> BuilderModel {
+        let mut m = self.clone();
+        m.coupling = Coupling::OneWay;
+        m
     }
 
     /// The rig folder's `baseline.toml`, if it has one.
@@ -144,7 +152,7 @@ impl BuilderModel {
             cart_mass_kg: self.cart.mass_kg,
             pendulum_mass_kg: p.mass_kg,
             com_distance_m: p.com_distance_m,
-            inertia_com_kg_m2: p.inertia_pivot_kg_m2 - p.mass_kg * p.com_distance_m * p.com_distance_m,
+            inertia_com_kg_m2: (p.inertia_pivot_kg_m2 - p.mass_kg * p.com_distance_m * p.com_distance_m).max(0.0),
             gravity_m_s2: self.gravity_m_s2,
             cart_viscous_n_s_m: self.cart.viscous_n_s_m,
             cart_coulomb_n: self.cart.coulomb_n,

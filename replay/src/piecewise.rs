@@ -17,7 +17,7 @@ use crate::baseline::BuilderModel;
 use crate::error::ReplayError;
 use crate::pieces::{self, Piece, Plan};
 use crate::predict::{ReplayTwin, open_loop_from};
-use crate::run::initial_x_for;
+use crate::run::{DETACHED_PENDULUM_KG, initial_x_for};
 use crate::trace::Trace;
 
 /// The cart friction that stands for a hand holding the cart still, N:
@@ -152,8 +152,9 @@ impl PiecewiseReplay {
 }
 
 /// Replays `trace` piece by piece against the twin on `rig` (as measured),
-/// its builder's model (when the rig has one) and the hold predictor.
-pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&BuilderModel>, latency_s: Option<f64>) -> Result<PiecewiseReplay, ReplayError> {
+/// its builder's model (when the rig has one) and the hold predictor;
+/// `detached`: the recording had no pendulum on the cart.
+pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&BuilderModel>, latency_s: Option<f64>, detached: bool) -> Result<PiecewiseReplay, ReplayError> {
     let h = rig.hardware.as_ref().ok_or_else(|| ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml): replay drives its motor and reads its encoders", rig.id)))?;
     let full_duty = h.pwm.resolution_counts.value;
     let supply_v = h.supply.voltage_v.value;
@@ -187,6 +188,10 @@ pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&Builde
         overrides.push(("driver.offset_negative_counts".to_string(), 0.0));
         DutyOffsets::default()
     };
+    if detached {
+        overrides.push(("pendulum_mass_kg".to_string(), DETACHED_PENDULUM_KG));
+        notes.push(format!("pendulum detached: the twin's at {DETACHED_PENDULUM_KG} kg, the builder's cart law alone (mapping: pendulum = \"attached\" to keep it)"));
+    }
     if trace.cart_held {
         overrides.push(("cart_coulomb_n".to_string(), HELD_CART_COULOMB_N));
         notes.push(format!("the cart was held: the twin's cart friction is raised to {HELD_CART_COULOMB_N} N, the builder's model holds ẍ = 0"));
@@ -197,7 +202,7 @@ pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&Builde
     let (mut all_twin, mut all_builder, mut all_hold) = (Acc::default(), Acc::default(), Acc::default());
     let mut scores = Vec::with_capacity(plan.pieces.len());
     for p in &plan.pieces {
-        let s = score_piece(trace, rig, *p, x_base, &overrides, builder, motor_offsets, full_duty, supply_v, latency_s, &mut series)?;
+        let s = score_piece(trace, rig, *p, x_base, &overrides, builder.map(|b| if detached { b.without_pendulum() } else { b.clone() }).as_ref(), motor_offsets, full_duty, supply_v, latency_s, &mut series)?;
         all_twin.merge(&s.1);
         all_builder.merge(&s.2);
         all_hold.merge(&s.3);

@@ -148,3 +148,29 @@ fn malformed_or_mismatched_logs_are_errors_with_file_and_line() {
     std::fs::write(bad_rig.join("rig.toml"), text).unwrap();
     refused(&["run", &backwards, "--mapping", &map, "--rig", bad_rig.to_str().unwrap()], &["rig.toml:", "volts"]);
 }
+
+#[test]
+fn a_single_segment_replay_agrees_with_the_whole_log_replay_on_the_seed_step_tests() {
+    // The same step test through both paths: the piecewise twin is the
+    // whole-log twin, and the seed's baseline.toml (the builder's fit as a
+    // lumped cart law, integrated by RK4) is the closed-form fit. The only
+    // difference allowed is the unscored first sample (1/(2n) relative).
+    let Some(shared) = shared_or_skip("a_single_segment_replay_agrees_with_the_whole_log_replay_on_the_seed_step_tests") else { return };
+    let maps = repo_root().join("model/rigs/seed/logs");
+    for name in ["l20", "l40", "l60", "r20", "r40", "r60"] {
+        let csv = shared.join(format!("data/seed-step-tests/{name}.csv"));
+        let map = maps.join(format!("{name}.toml"));
+        let whole = replay_json(&csv, &map, "rig_logs_seed_whole");
+        let dir = scratch("rig_logs_seed_pieces");
+        let json = dir.join("p.json");
+        let out = run(REPLAY, &["run", csv.to_str().unwrap(), "--mapping", map.to_str().unwrap(), "--segments", "--json", json.to_str().unwrap(), "-q"]);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let pieces: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(pieces["segments"].as_array().unwrap().len(), 1, "{name}");
+        let n = pieces["twin"]["samples"].as_f64().unwrap();
+        for (a, b) in [(num(&whole, &["twin", "rmse_x"]), num(&pieces, &["twin", "rmse_x"])), (num(&whole, &["fit", "rmse_x"]), num(&pieces, &["builder", "rmse_x"]))] {
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert!((a - b).abs() <= a * (1.0 / n + 1e-6), "{name}: whole-log {a} vs piecewise {b} over {n} samples");
+        }
+    }
+}

@@ -154,6 +154,10 @@ pub struct MappingFile {
     pub driver_offsets: Option<bool>,
     /// The cart was held still (free swings): no position column needed.
     pub cart_held: Option<bool>,
+    /// Whether the pendulum was on the cart: "attached" or "detached"
+    /// (default: detached when the log has no angle column; `--pendulum`
+    /// wins).
+    pub pendulum: Option<String>,
     /// Split into segments (a segment-key or command change, or a gap).
     pub segments: Option<bool>,
     /// A command change starts a segment (constant-command protocols).

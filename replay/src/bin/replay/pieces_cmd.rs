@@ -10,6 +10,7 @@ use model::Rig;
 use replay::ReplayError;
 use replay::baseline::BuilderModel;
 use replay::piecewise::{Cut, PiecewiseReplay, Score, replay_pieces};
+use replay::run::{PendulumChoice, detached};
 use replay::trace::Trace;
 use serde_json::{Value, json};
 
@@ -81,13 +82,13 @@ fn write_series(path: &Path, trace: &Trace, r: &PiecewiseReplay) -> Result<(), R
     w.flush().map_err(io)
 }
 
-pub fn run(a: &RunArgs, trace: &Trace, rig: &Rig, rig_dir: Option<&Path>, cut: Cut) -> Result<ExitCode, ReplayError> {
+pub fn run(a: &RunArgs, trace: &Trace, rig: &Rig, rig_dir: Option<&Path>, cut: Cut, pendulum: PendulumChoice) -> Result<ExitCode, ReplayError> {
     let builder = match rig_dir {
         Some(dir) => BuilderModel::of_rig_dir(dir)?,
         None => None,
     };
     let measured = rig.as_measured().map_err(twin::TwinError::from)?;
-    let r = replay_pieces(trace, &measured, cut, builder.as_ref(), a.latency_s)?;
+    let r = replay_pieces(trace, &measured, cut, builder.as_ref(), a.latency_s, detached(trace, pendulum))?;
     let beats_builder = r.builder.as_ref().and_then(|b| r.twin_beats(b));
     let beats_hold = match cut {
         Cut::Windows { .. } => r.twin_beats(&r.hold),

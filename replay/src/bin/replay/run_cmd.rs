@@ -81,6 +81,19 @@ fn load_rig(a: &RunArgs, mapping: Option<&MappingFile>) -> Result<(Rig, Option<s
     Ok((a.rig.load()?, a.rig.rig.clone()))
 }
 
+/// `--pendulum` unless left at auto, else the mapping's `pendulum`.
+fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>, file: Option<&std::path::Path>) -> Result<PendulumChoice, ReplayError> {
+    Ok(match (arg, mapping.and_then(|m| m.pendulum.as_deref())) {
+        (PendulumArg::Attached, _) | (PendulumArg::Auto, Some("attached")) => PendulumChoice::Attached,
+        (PendulumArg::Detached, _) | (PendulumArg::Auto, Some("detached")) => PendulumChoice::Detached,
+        (PendulumArg::Auto, None) => PendulumChoice::Auto,
+        (PendulumArg::Auto, Some(other)) => {
+            let f = file.map_or(String::new(), |f| format!("{}: ", f.display()));
+            return Err(ReplayError::Input(format!("{f}pendulum = \"{other}\": expected \"attached\" or \"detached\"")));
+        }
+    })
+}
+
 pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
     let mapping = a.mapping.as_deref().map(MappingFile::read).transpose()?;
     let (rig, rig_dir) = load_rig(&a, mapping.as_ref())?;
@@ -102,7 +115,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
                 (None, false) => None,
             };
             if let Some(cut) = cut {
-                return crate::pieces_cmd::run(&a, &trace, &rig, rig_dir.as_deref(), cut);
+                let pendulum = pendulum_choice(a.pendulum, mapping.as_ref(), a.mapping.as_deref())?;
+                return crate::pieces_cmd::run(&a, &trace, &rig, rig_dir.as_deref(), cut, pendulum);
             }
             (trace, Vec::new())
         }
