@@ -130,6 +130,16 @@ impl Rig {
                     "measured {key} = {value} lies outside the profile's {nominal} ± {tol}: expected a value within the tolerance (widen tol if the measurement is right)")));
             }
         }
+        for (key, se) in &m.standard_errors {
+            let pos = (se.span().end > 0 && se.span().end <= text.len()).then(|| crate::error::TextPos::of_offset(text, se.span().start));
+            let fail = |message: String| ModelError::Profile { file: profile_path.to_path_buf(), pos, key: format!("measured.standard_errors.{key}"), message };
+            if !m.values.contains_key(key) {
+                return Err(fail(format!("a standard error for '{key}', which [measured] values does not give: expected one of its keys")));
+            }
+            if !(se.get_ref().is_finite() && *se.get_ref() >= 0.0) {
+                return Err(fail(format!("{} : expected a standard error ≥ 0", se.get_ref())));
+            }
+        }
         Ok(())
     }
 

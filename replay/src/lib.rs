@@ -23,6 +23,7 @@ pub mod csvlog;
 pub mod error;
 pub mod fit;
 pub mod fwlog;
+pub mod identify;
 pub mod metrics;
 pub mod output;
 pub mod pieces;

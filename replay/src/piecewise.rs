@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use model::{Rig, State};
 use serde::Serialize;
 use twin::driver::DutyOffsets;
+use twin::scenario::Engine;
 
 use crate::baseline::BuilderModel;
 use crate::error::ReplayError;
@@ -106,12 +107,34 @@ pub struct PieceScore {
     pub hold: Score,
 }
 
+/// How pieces are predicted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PieceOptions {
+    /// The command's latency (default: the log's).
+    pub latency_s: Option<f64>,
+    /// The recording had no pendulum on the cart.
+    pub detached: bool,
+    /// The twin's plant: rapier, or the analytic one.
+    pub engine: Engine,
+}
+
+impl Default for PieceOptions {
+    fn default() -> Self {
+        PieceOptions { latency_s: None, detached: false, engine: Engine::Rapier }
+    }
+}
+
 /// Every sample's predictions (NaN outside scored pieces), for CSV and
 /// recordings.
 #[derive(Debug, Clone, Default)]
 pub struct Series {
+    /// As the twin's encoders read them.
     pub x_twin: Vec<f64>,
     pub theta_twin: Vec<f64>,
+    /// The twin's true state (smooth in the parameters: what
+    /// identification differentiates).
+    pub x_true: Vec<f64>,
+    pub theta_true: Vec<f64>,
     pub x_builder: Vec<f64>,
     pub theta_builder: Vec<f64>,
     /// The logged x on the same (absolute) base, m.
@@ -154,7 +177,8 @@ impl PiecewiseReplay {
 /// Replays `trace` piece by piece against the twin on `rig` (as measured),
 /// its builder's model (when the rig has one) and the hold predictor;
 /// `detached`: the recording had no pendulum on the cart.
-pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&BuilderModel>, latency_s: Option<f64>, detached: bool) -> Result<PiecewiseReplay, ReplayError> {
+pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&BuilderModel>, opts: PieceOptions) -> Result<PiecewiseReplay, ReplayError> {
+    let PieceOptions { latency_s, detached, engine } = opts;
     let h = rig.hardware.as_ref().ok_or_else(|| ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml): replay drives its motor and reads its encoders", rig.id)))?;
     let full_duty = h.pwm.resolution_counts.value;
     let supply_v = h.supply.voltage_v.value;
@@ -198,11 +222,20 @@ pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&Builde
     }
     let n = trace.len();
     let nan = vec![f64::NAN; n];
-    let mut series = Series { x_twin: nan.clone(), theta_twin: nan.clone(), x_builder: nan.clone(), theta_builder: nan, x_logged: trace.x_m.iter().map(|x| x + x_base).collect() };
+    let mut series = Series {
+        x_twin: nan.clone(),
+        theta_twin: nan.clone(),
+        x_true: nan.clone(),
+        theta_true: nan.clone(),
+        x_builder: nan.clone(),
+        theta_builder: nan,
+        x_logged: trace.x_m.iter().map(|x| x + x_base).collect(),
+    };
     let (mut all_twin, mut all_builder, mut all_hold) = (Acc::default(), Acc::default(), Acc::default());
     let mut scores = Vec::with_capacity(plan.pieces.len());
     for p in &plan.pieces {
-        let s = score_piece(trace, rig, *p, x_base, &overrides, builder.map(|b| if detached { b.without_pendulum() } else { b.clone() }).as_ref(), motor_offsets, full_duty, supply_v, latency_s, &mut series)?;
+        let piece_builder = builder.map(|b| if detached { b.without_pendulum() } else { b.clone() });
+        let s = score_piece(trace, rig, *p, x_base, &overrides, engine, piece_builder.as_ref(), motor_offsets, full_duty, supply_v, latency_s, &mut series)?;
         all_twin.merge(&s.1);
         all_builder.merge(&s.2);
         all_hold.merge(&s.3);
@@ -233,6 +266,7 @@ fn score_piece(
     p: Piece,
     x_base: f64,
     overrides: &[(String, f64)],
+    engine: Engine,
     builder: Option<&BuilderModel>,
     motor_offsets: DutyOffsets,
     full_duty: f64,
@@ -244,7 +278,7 @@ fn score_piece(
     let t = &trace.t_s[p.first..p.end];
     let duty = &trace.duty[p.first..p.end];
     let before = if p.first > 0 { trace.duty[p.first - 1] } else { 0 };
-    let twin = ReplayTwin { rig, initial: start, overrides: overrides.to_vec(), source: &trace.source };
+    let twin = ReplayTwin { rig, initial: start, overrides: overrides.to_vec(), source: &trace.source, engine };
     let pred = open_loop_from(&twin, t, duty, latency_s, Some(before))?;
     let full = full_duty as i16;
     let motor: Vec<i16> = duty.iter().map(|d| motor_offsets.apply(*d, full)).collect();
@@ -258,6 +292,8 @@ fn score_piece(
         let x_twin = start.x_m + pred.x_m[k];
         series.x_twin[i] = x_twin;
         series.theta_twin[i] = pred.theta_rad[k];
+        series.x_true[i] = pred.states[k].x_m;
+        series.theta_true[i] = pred.states[k].theta_rad;
         if let Some(b) = &built {
             series.x_builder[i] = b[k].x_m;
             series.theta_builder[i] = b[k].theta_rad;

@@ -11,7 +11,7 @@ use std::path::Path;
 use controllers::{Controller, Mode, StateEstimate};
 use model::{Rig, State};
 use twin::board::{ControlReport, LogBoard, SilBoard, TickSchedule};
-use twin::scenario::{ControllerKind, ControllerSpec, Initial, Scenario};
+use twin::scenario::{ControllerKind, ControllerSpec, Engine, Initial, PlantSpec, Scenario};
 use twin::sim::{Observer, Sample, Sim, SimSetup};
 use twin::time::to_ns;
 
@@ -43,6 +43,9 @@ pub struct ReplayTwin<'a> {
     pub overrides: Vec<(String, f64)>,
     /// The log, for messages.
     pub source: &'a str,
+    /// rapier (the twin) or the analytic plant (cheap: identification's
+    /// inner loop, docs/fidelity.md for where they agree).
+    pub engine: Engine,
 }
 
 impl ReplayTwin<'_> {
@@ -55,7 +58,7 @@ impl ReplayTwin<'_> {
             description: String::new(),
             duration_s: twin::time::secs(to_ns(last_s) + 1),
             initial: Initial { theta_rad: s.theta_rad, theta_dot_rad_s: s.theta_dot_rad_s, x_m: s.x_m, x_dot_m_s: s.x_dot_m_s },
-            plant: Default::default(),
+            plant: PlantSpec { engine: self.engine, ..PlantSpec::default() },
             controller: ControllerSpec { kind: ControllerKind::None, ..ControllerSpec::default() },
             sensors: Default::default(),
             disturbances: Vec::new(),

@@ -5,6 +5,7 @@ use controllers::firmware::GainsHash;
 use controllers::{BoardInputs, Controller, Mode};
 use model::{Rig, State};
 use twin::TwinError;
+use twin::scenario::Engine;
 use serde::Serialize;
 
 use crate::error::ReplayError;
@@ -200,7 +201,7 @@ fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -
     }
     let initial = State { theta_rad: theta0, theta_dot_rad_s: 0.0, x_m: x0, x_dot_m_s: 0.0 };
     let overrides = if detached { vec![("pendulum_mass_kg".to_string(), DETACHED_PENDULUM_KG)] } else { Vec::new() };
-    let twin = ReplayTwin { rig, initial, overrides, source: &trace.source };
+    let twin = ReplayTwin { rig, initial, overrides, source: &trace.source, engine: Engine::Rapier };
     let pred: Prediction = open_loop(&twin, &trace.t_s, &trace.duty, latency_s)?;
     let fit_x = opts.fit.predict(&trace.t_s, &trace.duty, latency_s);
     let th = trace.theta_rad.as_ref().map(|r| (r.as_slice(), pred.theta_rad.as_slice()));
@@ -273,7 +274,7 @@ fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64,
     let initial = state_of(&est);
     let t: Vec<f64> = trace.t_s[at..].iter().map(|t| t - trace.t_s[at]).collect();
     let first = fw.records[at];
-    let twin = ReplayTwin { rig, initial, overrides: Vec::new(), source: &trace.source };
+    let twin = ReplayTwin { rig, initial, overrides: Vec::new(), source: &trace.source, engine: Engine::Rapier };
     let pred = closed_loop(&twin, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
     // Recorded positions from the same base: the estimate at the start plus
     // the counts since.

@@ -347,5 +347,14 @@ pub struct Measured {
     pub source: String,
     /// Parameter key (as in a scenario's `[overrides]`) → measured value.
     pub values: std::collections::BTreeMap<String, Spanned<f64>>,
+    /// Parameter key → the identification's standard error (same unit).
+    #[serde(default)]
+    pub standard_errors: std::collections::BTreeMap<String, Spanned<f64>>,
+    /// The logs the values were identified from.
+    #[serde(default)]
+    pub files: Vec<String>,
+    /// The command that produced them.
+    #[serde(default)]
+    pub command: Option<String>,
 }
 

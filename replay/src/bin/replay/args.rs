@@ -41,6 +41,8 @@ pub enum ModeArg {
 pub enum Cmd {
     /// Replay a log against the twin and the first-order fit.
     Run(RunArgs),
+    /// Identify rig parameters from logs: output error through the twin.
+    Identify(IdentifyArgs),
     /// Stream a firmware log and report its damage (exit 1 if any).
     Check {
         file: PathBuf,
@@ -158,4 +160,37 @@ pub struct RunArgs {
     /// Only the verdict line.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+#[derive(clap::Args)]
+pub struct IdentifyArgs {
+    /// CSV logs (each through a mapping: --mapping, or the rig's
+    /// logs/STEM.toml).
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub rig: RigArgs,
+    /// A mapping per log, in the same order (or one for every log).
+    #[arg(long)]
+    pub mapping: Vec<PathBuf>,
+    /// What to fit: cart, pendulum, all, or parameter keys, comma-separated.
+    #[arg(long)]
+    pub fit: String,
+    /// Cut every log into windows of H seconds (closed-loop logs).
+    #[arg(long, value_name = "H")]
+    pub horizon: Option<f64>,
+    /// Write the result into this rig.toml's [measured] table.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Skip the cross-validation fits.
+    #[arg(long)]
+    pub no_cross_validation: bool,
+    /// Residual scale of the position, m.
+    #[arg(long, default_value_t = 1e-3)]
+    pub sigma_x: f64,
+    /// Residual scale of the angle, rad.
+    #[arg(long, default_value_t = 1e-2)]
+    pub sigma_theta: f64,
 }

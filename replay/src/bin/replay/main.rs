@@ -11,6 +11,7 @@
 //! itself failed (the twin diverged, an output could not be written).
 
 mod args;
+mod identify_cmd;
 mod pieces_cmd;
 mod run_cmd;
 
@@ -28,6 +29,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Run(a) => run_cmd::run(a),
+        Cmd::Identify(a) => identify_cmd::run(a),
         Cmd::Check { file, first_lines, json } => check(&file, first_lines, json.as_deref()),
         Cmd::Capture { port, baud, out, duration, quiet } => capture(port, baud, out, duration, quiet),
     };

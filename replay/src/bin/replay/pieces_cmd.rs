@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use model::Rig;
 use replay::ReplayError;
 use replay::baseline::BuilderModel;
-use replay::piecewise::{Cut, PiecewiseReplay, Score, replay_pieces};
+use replay::piecewise::{Cut, PieceOptions, PiecewiseReplay, Score, replay_pieces};
 use replay::run::{PendulumChoice, detached};
 use replay::trace::Trace;
 use serde_json::{Value, json};
@@ -88,7 +88,8 @@ pub fn run(a: &RunArgs, trace: &Trace, rig: &Rig, rig_dir: Option<&Path>, cut: C
         None => None,
     };
     let measured = rig.as_measured().map_err(twin::TwinError::from)?;
-    let r = replay_pieces(trace, &measured, cut, builder.as_ref(), a.latency_s, detached(trace, pendulum))?;
+    let opts = PieceOptions { latency_s: a.latency_s, detached: detached(trace, pendulum), ..PieceOptions::default() };
+    let r = replay_pieces(trace, &measured, cut, builder.as_ref(), opts)?;
     let beats_builder = r.builder.as_ref().and_then(|b| r.twin_beats(b));
     let beats_hold = match cut {
         Cut::Windows { .. } => r.twin_beats(&r.hold),

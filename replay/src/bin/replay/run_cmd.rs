@@ -66,23 +66,23 @@ fn csv_mapping(a: &RunArgs, rig: &Rig, file: Option<&MappingFile>) -> Result<Csv
 
 /// The rig: `--rig`/`--urdf` if given, else the mapping's, else the seed;
 /// with the folder it came from (for its builder's model).
-fn load_rig(a: &RunArgs, mapping: Option<&MappingFile>) -> Result<(Rig, Option<std::path::PathBuf>), ReplayError> {
-    if a.rig.rig.is_none() && a.rig.urdf.is_none()
-        && let (Some(f), Some(p)) = (mapping, &a.mapping)
+pub(crate) fn load_rig(args: &twin::rig_choice::RigArgs, mapping: Option<(&MappingFile, &std::path::Path)>) -> Result<(Rig, Option<std::path::PathBuf>), ReplayError> {
+    if args.rig.is_none() && args.urdf.is_none()
+        && let Some((f, p)) = mapping
         && let Some(dir) = f.rig_dir(p)
     {
         let rig = Rig::load_dir(&dir).map_err(twin::TwinError::from)?;
-        let rig = match a.rig.gravity {
+        let rig = match args.gravity {
             Some(g) => rig.with_gravity(g),
             None => rig,
         };
         return Ok((rig, Some(dir)));
     }
-    Ok((a.rig.load()?, a.rig.rig.clone()))
+    Ok((args.load()?, args.rig.clone()))
 }
 
 /// `--pendulum` unless left at auto, else the mapping's `pendulum`.
-fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>, file: Option<&std::path::Path>) -> Result<PendulumChoice, ReplayError> {
+pub(crate) fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>, file: Option<&std::path::Path>) -> Result<PendulumChoice, ReplayError> {
     Ok(match (arg, mapping.and_then(|m| m.pendulum.as_deref())) {
         (PendulumArg::Attached, _) | (PendulumArg::Auto, Some("attached")) => PendulumChoice::Attached,
         (PendulumArg::Detached, _) | (PendulumArg::Auto, Some("detached")) => PendulumChoice::Detached,
@@ -96,7 +96,7 @@ fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>, file: Option
 
 pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
     let mapping = a.mapping.as_deref().map(MappingFile::read).transpose()?;
-    let (rig, rig_dir) = load_rig(&a, mapping.as_ref())?;
+    let (rig, rig_dir) = load_rig(&a.rig, mapping.as_ref().zip(a.mapping.as_deref()))?;
     let format = match a.format {
         Format::Auto if a.mapping.is_some() => Format::Csv,
         Format::Auto if a.file.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) => Format::Csv,

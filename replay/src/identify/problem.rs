@@ -1,0 +1,156 @@
+//! The least-squares problem of identification: the residuals of the
+//! twin's predictions of every log (its true state at every logged sample
+//! of every piece, each piece from its logged start) against the logs,
+//! weighted by one scale per channel, as a function of the fitted
+//! parameters in log space (so they stay positive).
+
+use levenberg_marquardt::LeastSquaresProblem;
+use model::Rig;
+use model::params::{PARAMS, Sampling};
+use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
+
+use crate::piecewise::{PieceOptions, replay_pieces};
+
+use super::Case;
+
+/// Relative step of the forward differences (in log space).
+pub const FD_STEP: f64 = 1e-3;
+/// Fitted values stay within a factor e^LOG_BOUND (≈ 3e4) of the start.
+pub const LOG_BOUND: f64 = 10.0;
+
+/// The rig with `keys` at `values`; a parameter that is drawn with one of
+/// them in campaigns (the back-EMF constant with the torque constant) moves
+/// by the same ratio unless it is fitted itself.
+pub fn rig_with(base: &Rig, keys: &[&'static str], values: &[f64]) -> Result<Rig, String> {
+    let mut rig = base.clone();
+    for (k, v) in keys.iter().zip(values) {
+        let (nominal, _) = base.nominal_and_tol(k).ok_or_else(|| format!("rig '{}' has no value for {k}", base.id))?;
+        rig = rig.overridden(k, *v).map_err(|e| e.to_string())?;
+        for follower in PARAMS.iter().filter(|d| d.sampling == Sampling::SameAs(k) && !keys.contains(&d.key)) {
+            if let Some((f, _)) = base.nominal_and_tol(follower.key)
+                && nominal != 0.0
+            {
+                rig = rig.overridden(follower.key, f * (v / nominal)).map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    Ok(rig)
+}
+
+/// Residuals of `cases` on `rig`, in the order every call gives them.
+/// Each log weighs the same whatever its length: its residuals are scaled
+/// by √(mean samples per log / its samples), so a long slow run does not
+/// outvote a short fast one.
+pub fn residuals_of(cases: &[&Case], rig: &Rig, opts: PieceOptions, sigma: (f64, f64)) -> Result<Vec<f64>, String> {
+    let mut per_case = Vec::with_capacity(cases.len());
+    for c in cases {
+        let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, ..opts }).map_err(|e| e.to_string())?;
+        let s = &r.series;
+        let mut out = Vec::new();
+        for i in 0..c.trace.len() {
+            if !s.x_true[i].is_finite() {
+                continue;
+            }
+            if c.trace.x_recorded {
+                out.push((s.x_true[i] - s.x_logged[i]) / sigma.0);
+            }
+            if let Some(th) = &c.trace.theta_rad {
+                out.push((s.theta_true[i] - th[i]) / sigma.1);
+            }
+        }
+        per_case.push(out);
+    }
+    let total: usize = per_case.iter().map(Vec::len).sum();
+    let mean = total as f64 / per_case.len().max(1) as f64;
+    Ok(per_case
+        .into_iter()
+        .flat_map(|r| {
+            let w = if r.is_empty() { 1.0 } else { (mean / r.len() as f64).sqrt() };
+            r.into_iter().map(move |e| e * w)
+        })
+        .collect())
+}
+
+/// The problem the optimiser sees.
+pub struct Problem<'a> {
+    pub cases: Vec<&'a Case>,
+    pub base: &'a Rig,
+    pub keys: Vec<&'static str>,
+    pub opts: PieceOptions,
+    pub sigma: (f64, f64),
+    /// log of the parameters.
+    pub u: DVector<f64>,
+    /// log of the start.
+    pub u0: DVector<f64>,
+    /// Residual evaluations so far (each a full prediction of every case).
+    pub evaluations: std::cell::Cell<usize>,
+    /// Why the last failed evaluation failed.
+    pub last_error: std::cell::RefCell<Option<String>>,
+}
+
+impl Problem<'_> {
+    pub fn values(&self, u: &DVector<f64>) -> Vec<f64> {
+        u.iter().map(|v| v.exp()).collect()
+    }
+
+    pub fn eval(&self, u: &DVector<f64>) -> Option<DVector<f64>> {
+        self.evaluations.set(self.evaluations.get() + 1);
+        let rig = match rig_with(self.base, &self.keys, &self.values(u)) {
+            Ok(r) => r,
+            Err(e) => {
+                *self.last_error.borrow_mut() = Some(e);
+                return None;
+            }
+        };
+        let r = match residuals_of(&self.cases, &rig, self.opts, self.sigma) {
+            Ok(r) => r,
+            Err(e) => {
+                *self.last_error.borrow_mut() = Some(e);
+                return None;
+            }
+        };
+        r.iter().all(|v| v.is_finite()).then(|| DVector::from_vec(r))
+    }
+
+    /// Forward differences in log space.
+    pub fn jacobian_at(&self, u: &DVector<f64>) -> Option<DMatrix<f64>> {
+        let r0 = self.eval(u)?;
+        let mut j = DMatrix::zeros(r0.len(), u.len());
+        for k in 0..u.len() {
+            let mut up = u.clone();
+            up[k] += FD_STEP;
+            let r = self.eval(&up)?;
+            if r.len() != r0.len() {
+                return None;
+            }
+            j.set_column(k, &((r - &r0) / FD_STEP));
+        }
+        Some(j)
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, u: &DVector<f64>) {
+        // Bounds: within e^±LOG_BOUND of the start (a trust-region step in
+        // log space must not overflow a parameter).
+        for k in 0..u.len() {
+            self.u[k] = u[k].clamp(self.u0[k] - LOG_BOUND, self.u0[k] + LOG_BOUND);
+        }
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.u.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.eval(&self.u)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        self.jacobian_at(&self.u)
+    }
+}

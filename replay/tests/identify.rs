@@ -1,0 +1,104 @@
+//! Identification on logs the twin wrote itself with known parameters: it
+//! must find them again (within their standard errors), warn about what
+//! the logs cannot separate, and refuse what they cannot determine.
+
+use model::Rig;
+use replay::identify::{Case, IdentifyOptions, identify, rig_with};
+use replay::piecewise::{Cut, PieceOptions, replay_pieces};
+use replay::stream::DamageReport;
+use replay::trace::Trace;
+use twin::scenario::Engine;
+
+/// A cart-only step log of `duty` for 0.6 s at 1 ms, positions from the
+/// twin (analytic plant) on `rig`: the truth the fit must recover.
+fn synthetic(rig: &Rig, duty: i16, name: &str) -> Case {
+    let n = 600;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+    let mut trace = Trace {
+        source: name.into(),
+        format: "csv",
+        t_s: t,
+        x_m: vec![0.0; n],
+        x_start_m: Some(0.0),
+        x_recorded: true,
+        theta_rad: None,
+        // At rest for the first 5 ms, so the log's first positions give the
+        // start velocity the run had: 0.
+        duty: (0..n).map(|i| if i < 5 { 0 } else { duty }).collect(),
+        duty_recorded: true,
+        command_raw: None,
+        segment_key: None,
+        error_flag: None,
+        driver_offsets: true,
+        cart_held: false,
+        modes: None,
+        step_start_s: None,
+        latency_s: 0.0,
+        firmware: None,
+        damage: DamageReport::new(1),
+        lines: n as u64,
+        notes: Vec::new(),
+    };
+    let opts = PieceOptions { detached: true, engine: Engine::Analytic, ..PieceOptions::default() };
+    let r = replay_pieces(&trace, rig, Cut::Segments { on_command: false }, None, opts).unwrap();
+    trace.x_m = r.series.x_true.clone();
+    assert!(trace.x_m[..6].iter().all(|x| *x == 0.0), "at rest before the step");
+    Case { name: name.into(), trace, cut: Cut::Segments { on_command: false }, detached: true }
+}
+
+#[test]
+fn known_motor_constants_are_found_again() {
+    let seed = Rig::seed().as_measured().unwrap();
+    // The truth: torque constant 4 % up, resistance 10 % down.
+    let keys = ["motor.torque_constant_n_m_a", "motor.resistance_ohm"];
+    let (kt0, _) = seed.nominal_and_tol(keys[0]).unwrap();
+    let (r0, _) = seed.nominal_and_tol(keys[1]).unwrap();
+    let truth = [kt0 * 1.04, r0 * 0.90];
+    let rig_true = rig_with(&seed, &keys, &truth).unwrap();
+    let cases = vec![synthetic(&rig_true, 40, "d40"), synthetic(&rig_true, -60, "d-60")];
+    let mut opts = IdentifyOptions::new(keys.to_vec());
+    opts.cross_validate = false;
+    let r = identify(&cases, &Rig::seed(), &opts).unwrap();
+    for (p, t) in r.params.iter().zip(truth) {
+        let rel = (p.value - t).abs() / t;
+        assert!(rel < 2e-3, "{}: identified {} against the truth {t} ({:.3} %); {}", p.key, p.value, 100.0 * rel, r.optimiser);
+        assert!(p.standard_error.is_finite() && p.standard_error >= 0.0);
+    }
+    assert!(r.held_in.x.unwrap() < 1e-4, "a model-consistent log is fitted to {:?} m", r.held_in.x);
+}
+
+#[test]
+fn a_command_that_never_moves_the_cart_is_not_identifiable() {
+    let seed = Rig::seed().as_measured().unwrap();
+    // Below the Coulomb level the cart never moves: nothing about the motor
+    // can be learnt from it.
+    let still = synthetic(&seed, 0, "still");
+    assert!(still.trace.x_m.iter().all(|x| *x == 0.0));
+    let mut opts = IdentifyOptions::new(vec!["motor.torque_constant_n_m_a", "motor.resistance_ohm"]);
+    opts.cross_validate = false;
+    let e = identify(&[still], &Rig::seed(), &opts).unwrap_err().to_string();
+    assert!(e.contains("not identifiable") && e.contains("motor.torque_constant_n_m_a"), "{e}");
+}
+
+#[test]
+fn a_log_too_short_for_its_parameters_is_refused() {
+    let seed = Rig::seed().as_measured().unwrap();
+    let mut c = synthetic(&seed, 40, "short");
+    for v in [&mut c.trace.t_s, &mut c.trace.x_m] {
+        v.truncate(8);
+    }
+    c.trace.duty.truncate(8);
+    let mut opts = IdentifyOptions::new(vec!["motor.torque_constant_n_m_a", "motor.resistance_ohm", "cart_coulomb_n"]);
+    opts.cross_validate = false;
+    let e = identify(&[c], &Rig::seed(), &opts).unwrap_err().to_string();
+    assert!(e.contains("too short"), "{e}");
+}
+
+#[test]
+fn fit_sets_name_groups_and_keys_and_refuse_the_rest() {
+    use replay::identify::parse_fit;
+    assert_eq!(parse_fit("pendulum").unwrap(), vec!["inertia_com_kg_m2", "pivot_damping_n_m_s_rad"]);
+    assert_eq!(parse_fit("cart_coulomb_n,cart").unwrap().len(), 4);
+    assert!(parse_fit("motor.resistance").unwrap_err().to_string().contains("expected cart, pendulum, all or a parameter key"));
+    assert!(parse_fit("pwm.resolution_counts").unwrap_err().to_string().contains("whole-number"));
+}
