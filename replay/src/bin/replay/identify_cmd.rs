@@ -64,7 +64,7 @@ fn print(r: &Identification) {
 /// Writes the identification into `path`'s `[measured]` (the rest of the
 /// file, comments included, stays as it is), then reloads the rig folder
 /// to prove the file still loads.
-fn write_measured(path: &Path, r: &Identification, files: &[String]) -> Result<(), ReplayError> {
+fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &[String]) -> Result<(), ReplayError> {
     let text = std::fs::read_to_string(path).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", path.display())))?;
     let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e| ReplayError::Input(format!("{}: {e}", path.display())))?;
     let mut values = toml_edit::InlineTable::new();
@@ -87,9 +87,24 @@ fn write_measured(path: &Path, r: &Identification, files: &[String]) -> Result<(
     for p in &r.params {
         values.insert(p.key, toml_edit::Value::from(p.value));
         errors.insert(p.key, toml_edit::Value::from(p.standard_error));
+        // What moves with it (the back-EMF constant with the torque
+        // constant), at the value the fit ran with.
+        for f in model::params::PARAMS.iter().filter(|d| d.sampling == model::params::Sampling::SameAs(p.key)) {
+            if r.params.iter().any(|q| q.key == f.key) {
+                continue;
+            }
+            if let Some((v, _)) = fitted.nominal_and_tol(f.key) {
+                values.insert(f.key, toml_edit::Value::from(v));
+                errors.insert(f.key, toml_edit::Value::from(p.standard_error * v / p.value));
+            }
+        }
     }
     let command: Vec<String> = std::env::args().skip(1).collect();
-    let mut table = toml_edit::Table::new();
+    // Edited in place, so the comments around the table stay.
+    if !doc.contains_table("measured") {
+        doc["measured"] = toml_edit::Item::Table(toml_edit::Table::new());
+    }
+    let table = doc["measured"].as_table_mut().ok_or_else(|| ReplayError::Input(format!("{}: measured is not a table", path.display())))?;
     table["source"] = toml_edit::value(format!("replay identify, output error through the twin's plant ({}; cross-validation: {})", r.optimiser, r.cross_validation));
     table["command"] = toml_edit::value(format!("replay {}", command.join(" ")));
     let mut arr = toml_edit::Array::new();
@@ -99,16 +114,16 @@ fn write_measured(path: &Path, r: &Identification, files: &[String]) -> Result<(
     table["files"] = toml_edit::value(arr);
     table["values"] = toml_edit::value(values);
     table["standard_errors"] = toml_edit::value(errors);
-    doc["measured"] = toml_edit::Item::Table(table);
     let out = doc.to_string();
     // Refuse to write a profile that would not load (a value outside its
-    // tolerance): the user's file stays as it was.
+    // tolerance): the whole rig is assembled from the new text first, and
+    // the user's file stays as it was.
     let dir = path.parent().unwrap_or(Path::new("."));
-    let check = dir.join(".rig.toml.identify-check");
-    std::fs::write(&check, &out).map_err(|e| ReplayError::io(&check, e))?;
-    let profile = model::HardwareProfile::parse(path, &out);
-    let _ = std::fs::remove_file(&check);
-    profile.map_err(|e| ReplayError::Input(format!("not written: {e}")))?;
+    let profile = model::HardwareProfile::parse(path, &out).map_err(|e| ReplayError::Input(format!("not written: {e}")))?;
+    let urdf_path = dir.join(&profile.urdf);
+    let urdf = std::fs::read_to_string(&urdf_path).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", urdf_path.display())))?;
+    model::Rig::from_texts(model::RigOrigin::Directory(dir.to_path_buf()), path, &out, &urdf_path, &urdf)
+        .map_err(|e| ReplayError::Input(format!("not written: {e}")))?;
     let tmp = path.with_extension("toml.tmp");
     std::fs::write(&tmp, &out).map_err(|e| ReplayError::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| ReplayError::io(path, e))?;
@@ -165,7 +180,7 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
         write_json(p, &json!({ "rig": rig.id, "logs": names, "identification": r, "lumped": { "profile": before, "identified": after } }))?;
     }
     if let Some(p) = &a.out {
-        write_measured(p, &r, &names)?;
+        write_measured(p, &r, &written, &names)?;
         println!("wrote [measured] into {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
