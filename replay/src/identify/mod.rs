@@ -19,6 +19,8 @@
 //! - Cross-validation: leave one file out (several files) or one of five
 //!   interleaved folds of the pieces (one file).
 
+mod folds;
+mod lumped;
 mod problem;
 
 use std::time::Instant;
@@ -34,7 +36,10 @@ use crate::error::ReplayError;
 use crate::piecewise::{Cut, PieceOptions, Score, replay_pieces};
 use crate::trace::Trace;
 
+pub use lumped::{Lumped, lumped};
 pub use problem::{residuals_of, rig_with};
+
+use folds::{accumulate, finish, split_folds};
 
 /// Two fitted parameters correlated above this get a warning.
 pub const CORRELATION_WARNING: f64 = 0.95;
@@ -153,7 +158,7 @@ pub struct Identification {
 }
 
 /// The analytic plant inside the optimiser.
-fn inner() -> PieceOptions {
+pub(super) fn inner() -> PieceOptions {
     PieceOptions { engine: Engine::Analytic, ..PieceOptions::default() }
 }
 
@@ -342,92 +347,3 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     })
 }
 
-fn accumulate(acc: &mut (f64, usize, f64, usize), cases: &[&Case], rig: &Rig) -> Result<(), ReplayError> {
-    for c in cases {
-        let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, ..inner() })?;
-        let s = &r.series;
-        for i in 0..c.trace.len() {
-            if !s.x_true[i].is_finite() {
-                continue;
-            }
-            if c.trace.x_recorded {
-                acc.0 += (s.x_true[i] - s.x_logged[i]).powi(2);
-                acc.1 += 1;
-            }
-            if let Some(th) = &c.trace.theta_rad {
-                acc.2 += (s.theta_true[i] - th[i]).powi(2);
-                acc.3 += 1;
-            }
-        }
-    }
-    Ok(())
-}
-
-fn finish(acc: (f64, usize, f64, usize)) -> ChannelRmse {
-    ChannelRmse { x: (acc.1 > 0).then(|| (acc.0 / acc.1 as f64).sqrt()), theta: (acc.3 > 0).then(|| (acc.2 / acc.3 as f64).sqrt()) }
-}
-
-/// A one-file case as [`FOLDS`] cases, each with every FOLDS-th piece (the
-/// others' samples marked as gaps so they are not cut into pieces).
-fn split_folds(c: &Case) -> Vec<Case> {
-    let plan = match c.cut {
-        Cut::Segments { on_command } => crate::pieces::segments(&c.trace, on_command),
-        Cut::Windows { horizon_s } => crate::pieces::windows(&c.trace, horizon_s, i16::MAX),
-    };
-    let n = plan.pieces.len().min(FOLDS).max(1);
-    (0..n)
-        .map(|k| {
-            let mut t = c.trace.clone();
-            // Keep the fold's pieces, as their own segments.
-            let keep: Vec<_> = plan.pieces.iter().enumerate().filter(|(i, _)| i % n == k).map(|(_, p)| *p).collect();
-            let idx: Vec<usize> = keep.iter().flat_map(|p| p.first..p.end).collect();
-            let key: Vec<i64> = keep.iter().enumerate().flat_map(|(j, p)| std::iter::repeat_n(j as i64, p.len())).collect();
-            let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-            t.t_s = pick(&c.trace.t_s);
-            t.x_m = pick(&c.trace.x_m);
-            t.theta_rad = c.trace.theta_rad.as_ref().map(pick);
-            t.duty = idx.iter().map(|&i| c.trace.duty[i]).collect();
-            t.command_raw = c.trace.command_raw.as_ref().map(pick);
-            t.error_flag = c.trace.error_flag.as_ref().map(|e| idx.iter().map(|&i| e[i]).collect());
-            t.segment_key = Some(key);
-            t.x_start_m = c.trace.x_start_m;
-            Case { name: format!("{} fold {k}", c.name), trace: t, cut: Cut::Segments { on_command: false }, detached: c.detached }
-        })
-        .collect()
-}
-
-/// Equivalent lumped values of the cart and motor, as hand fits state them:
-/// force per command unit at standstill, velocity damping, Coulomb force
-/// (also in command units), and the seed's ẍ = c·V + d·ẋ.
-#[derive(Debug, Clone, Serialize)]
-pub struct Lumped {
-    pub force_per_volt_n: f64,
-    pub force_per_count_n: f64,
-    pub damping_n_s_m: f64,
-    pub coulomb_n: f64,
-    pub coulomb_counts: f64,
-    pub offset_counts: f64,
-    pub c_m_s2_per_v: f64,
-    pub d_per_s: f64,
-}
-
-pub fn lumped(rig: &Rig) -> Option<Lumped> {
-    let h = rig.hardware.as_ref()?;
-    let g = h.transmission.gear_ratio.value;
-    let r = h.transmission.pulley_radius_m.value;
-    let (kt, ke, res) = (h.motor.torque_constant_n_m_a.value, h.motor.back_emf_v_s_rad.value, h.motor.resistance_ohm.value);
-    let fv = g * kt / (res * r);
-    let per_count = fv * h.supply.voltage_v.value / h.pwm.resolution_counts.value;
-    let damping = g * g * kt * ke / (res * r * r) + rig.mechanics.cart_viscous_n_s_m;
-    let a = rig.actuator_model()?;
-    Some(Lumped {
-        force_per_volt_n: fv,
-        force_per_count_n: per_count,
-        damping_n_s_m: damping,
-        coulomb_n: rig.mechanics.cart_coulomb_n,
-        coulomb_counts: rig.mechanics.cart_coulomb_n / per_count,
-        offset_counts: 0.0,
-        c_m_s2_per_v: a.c_m_s2_per_v,
-        d_per_s: a.d_per_s,
-    })
-}
