@@ -86,6 +86,9 @@ pub struct PredictorReport {
     pub rmse_x: f64,
     /// max |x error|, m.
     pub max_err_x: f64,
+    /// Angle RMSE, rad (None without an angle): the same key as piecewise
+    /// replays report.
+    pub rmse_theta: Option<f64>,
     pub x: ChannelMetrics,
     pub theta: Option<ChannelMetrics>,
     pub duty: Option<ChannelMetrics>,
@@ -93,7 +96,7 @@ pub struct PredictorReport {
 
 impl PredictorReport {
     fn new(x: ChannelMetrics, theta: Option<ChannelMetrics>, duty: Option<ChannelMetrics>) -> PredictorReport {
-        PredictorReport { rmse_x: x.rmse, max_err_x: x.max_err, x, theta, duty }
+        PredictorReport { rmse_x: x.rmse, max_err_x: x.max_err, rmse_theta: theta.map(|t| t.rmse), x, theta, duty }
     }
 }
 

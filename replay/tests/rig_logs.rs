@@ -136,6 +136,8 @@ fn malformed_or_mismatched_logs_are_errors_with_file_and_line() {
     refused(&["run", &backwards, "--mapping", &map], &["back.csv:4:", "strictly increasing"]);
     let no_time = w("notime.toml", &format!("rig = {:?}\ncolumns = [\"skip\", \"theta_deg\", \"x_cm\", \"voltage_v\"]\n", rig.to_str().unwrap()));
     refused(&["run", &backwards, "--mapping", &no_time], &["time column"]);
+    let mount = w("mount.toml", "pendulum = \"sideways\"\ncolumns = [\"time_ms\", \"x_cm\"]\n");
+    refused(&["run", &backwards, "--mapping", &mount], &["mount.toml:1:", "sideways"]);
     let bad_key = w("badkey.toml", "colums = [\"time_ms\"]\n");
     refused(&["run", &backwards, "--mapping", &bad_key], &["badkey.toml:1:", "colums"]);
     // A rig whose profile has an unknown key: its file and line.

@@ -121,6 +121,14 @@ impl StepStart {
     }
 }
 
+/// Whether a recording had the pendulum on the cart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PendulumMount {
+    Attached,
+    Detached,
+}
+
 /// The mapping file (TOML); every key optional, the command line wins.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -154,10 +162,9 @@ pub struct MappingFile {
     pub driver_offsets: Option<bool>,
     /// The cart was held still (free swings): no position column needed.
     pub cart_held: Option<bool>,
-    /// Whether the pendulum was on the cart: "attached" or "detached"
-    /// (default: detached when the log has no angle column; `--pendulum`
-    /// wins).
-    pub pendulum: Option<String>,
+    /// Whether the pendulum was on the cart (default: detached when the log
+    /// has no angle column; `--pendulum` wins).
+    pub pendulum: Option<PendulumMount>,
     /// Split into segments (a segment-key or command change, or a gap).
     pub segments: Option<bool>,
     /// A command change starts a segment (constant-command protocols).

@@ -20,7 +20,7 @@ use crate::trace::Trace;
 
 pub mod mapping;
 
-pub use mapping::{Column, CsvMapping, MappingFile, StepStart};
+pub use mapping::{Column, CsvMapping, MappingFile, PendulumMount, StepStart};
 
 struct Row {
     t_s: f64,

@@ -158,7 +158,7 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
             Some(h) => Cut::Windows { horizon_s: h },
             None => Cut::Segments { on_command: m.segment_on_command },
         };
-        let choice = pendulum_choice(PendulumArg::Auto, Some(&mf), Some(&map_path))?;
+        let choice = pendulum_choice(PendulumArg::Auto, Some(&mf));
         let detached = detached(&trace, choice);
         names.push(source.clone());
         cases.push(Case { name: log.file_name().map_or(source, |n| n.to_string_lossy().to_string()), trace, cut, detached });
@@ -172,7 +172,8 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     let base = rig.as_measured().map_err(twin::TwinError::from)?;
     let written = rig_with(&base, &r.params.iter().map(|p| p.key).collect::<Vec<_>>(), &r.params.iter().map(|p| p.value).collect::<Vec<_>>()).map_err(ReplayError::Input)?;
     let (before, after) = (lumped(&rig), lumped(&written));
-    if let (Some(b), Some(f)) = (&before, &after) {
+    let cart_fitted = r.params.iter().any(|p| replay::identify::group("cart").is_some_and(|g| g.contains(&p.key)));
+    if let (true, Some(b), Some(f)) = (cart_fitted, &before, &after) {
         println!("lumped cart (profile → identified): force per count at standstill {:.5} → {:.5} N, per volt {:.4} → {:.4} N; damping {:.3} → {:.3} N·s/m; Coulomb {:.4} → {:.4} N ({:.2} → {:.2} counts); ẍ = c·V + d·ẋ: c {:.4} → {:.4}, d {:.3} → {:.3}",
             b.force_per_count_n, f.force_per_count_n, b.force_per_volt_n, f.force_per_volt_n, b.damping_n_s_m, f.damping_n_s_m, b.coulomb_n, f.coulomb_n, b.coulomb_counts, f.coulomb_counts, b.c_m_s2_per_v, f.c_m_s2_per_v, b.d_per_s, f.d_per_s);
     }

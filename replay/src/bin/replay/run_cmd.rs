@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use model::Rig;
 use replay::ReplayError;
-use replay::csvlog::{Column, CsvMapping, MappingFile, StepStart, read_csv};
+use replay::csvlog::{Column, CsvMapping, MappingFile, PendulumMount, StepStart, read_csv};
 use replay::fwlog::{SegmentChoice, read_firmware_log};
 use replay::output::{json_summary, write_csv, write_rrd};
 use replay::piecewise::Cut;
@@ -82,16 +82,12 @@ pub(crate) fn load_rig(args: &twin::rig_choice::RigArgs, mapping: Option<(&Mappi
 }
 
 /// `--pendulum` unless left at auto, else the mapping's `pendulum`.
-pub(crate) fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>, file: Option<&std::path::Path>) -> Result<PendulumChoice, ReplayError> {
-    Ok(match (arg, mapping.and_then(|m| m.pendulum.as_deref())) {
-        (PendulumArg::Attached, _) | (PendulumArg::Auto, Some("attached")) => PendulumChoice::Attached,
-        (PendulumArg::Detached, _) | (PendulumArg::Auto, Some("detached")) => PendulumChoice::Detached,
+pub(crate) fn pendulum_choice(arg: PendulumArg, mapping: Option<&MappingFile>) -> PendulumChoice {
+    match (arg, mapping.and_then(|m| m.pendulum)) {
+        (PendulumArg::Attached, _) | (PendulumArg::Auto, Some(PendulumMount::Attached)) => PendulumChoice::Attached,
+        (PendulumArg::Detached, _) | (PendulumArg::Auto, Some(PendulumMount::Detached)) => PendulumChoice::Detached,
         (PendulumArg::Auto, None) => PendulumChoice::Auto,
-        (PendulumArg::Auto, Some(other)) => {
-            let f = file.map_or(String::new(), |f| format!("{}: ", f.display()));
-            return Err(ReplayError::Input(format!("{f}pendulum = \"{other}\": expected \"attached\" or \"detached\"")));
-        }
-    })
+    }
 }
 
 pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
@@ -115,7 +111,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
                 (None, false) => None,
             };
             if let Some(cut) = cut {
-                let pendulum = pendulum_choice(a.pendulum, mapping.as_ref(), a.mapping.as_deref())?;
+                let pendulum = pendulum_choice(a.pendulum, mapping.as_ref());
                 return crate::pieces_cmd::run(&a, &trace, &rig, rig_dir.as_deref(), cut, pendulum);
             }
             (trace, Vec::new())
