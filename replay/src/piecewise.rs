@@ -45,8 +45,10 @@ pub struct Score {
     pub max_err_theta: Option<f64>,
 }
 
+/// Sums of squared errors (and the largest) per channel, pooled over
+/// samples; identification's cross-validation pools with it too.
 #[derive(Debug, Clone, Copy, Default)]
-struct Acc {
+pub(crate) struct Acc {
     n: usize,
     sx2: f64,
     mx: f64,
@@ -57,7 +59,7 @@ struct Acc {
 }
 
 impl Acc {
-    fn add(&mut self, ex: Option<f64>, et: Option<f64>) {
+    pub(crate) fn add(&mut self, ex: Option<f64>, et: Option<f64>) {
         self.n += 1;
         if let Some(e) = ex {
             self.sx2 += e * e;
@@ -71,7 +73,7 @@ impl Acc {
         }
     }
 
-    fn merge(&mut self, o: &Acc) {
+    pub(crate) fn merge(&mut self, o: &Acc) {
         self.n += o.n;
         self.sx2 += o.sx2;
         self.mx = self.mx.max(o.mx);
@@ -81,7 +83,7 @@ impl Acc {
         self.nt += o.nt;
     }
 
-    fn score(&self) -> Score {
+    pub(crate) fn score(&self) -> Score {
         let rms = |s: f64, n: usize| (n > 0).then(|| (s / n as f64).sqrt());
         Score {
             samples: self.n,

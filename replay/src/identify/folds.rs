@@ -4,9 +4,10 @@ use model::Rig;
 
 use super::{Case, ChannelRmse, FOLDS, inner};
 use crate::error::ReplayError;
-use crate::piecewise::{Cut, PieceOptions, replay_pieces};
+use crate::piecewise::{Acc, Cut, PieceOptions, replay_pieces};
 
-pub(super) fn accumulate(acc: &mut (f64, usize, f64, usize), cases: &[&Case], rig: &Rig) -> Result<(), ReplayError> {
+/// Adds the analytic plant's errors on `cases` (true state against the log).
+pub(super) fn accumulate(acc: &mut Acc, cases: &[&Case], rig: &Rig) -> Result<(), ReplayError> {
     for c in cases {
         let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, ..inner() })?;
         let s = &r.series;
@@ -14,21 +15,17 @@ pub(super) fn accumulate(acc: &mut (f64, usize, f64, usize), cases: &[&Case], ri
             if !s.x_true[i].is_finite() {
                 continue;
             }
-            if c.trace.x_recorded {
-                acc.0 += (s.x_true[i] - s.x_logged[i]).powi(2);
-                acc.1 += 1;
-            }
-            if let Some(th) = &c.trace.theta_rad {
-                acc.2 += (s.theta_true[i] - th[i]).powi(2);
-                acc.3 += 1;
-            }
+            let ex = c.trace.x_recorded.then(|| s.x_true[i] - s.x_logged[i]);
+            let et = c.trace.theta_rad.as_ref().map(|th| s.theta_true[i] - th[i]);
+            acc.add(ex, et);
         }
     }
     Ok(())
 }
 
-pub(super) fn finish(acc: (f64, usize, f64, usize)) -> ChannelRmse {
-    ChannelRmse { x: (acc.1 > 0).then(|| (acc.0 / acc.1 as f64).sqrt()), theta: (acc.3 > 0).then(|| (acc.2 / acc.3 as f64).sqrt()) }
+pub(super) fn finish(acc: Acc) -> ChannelRmse {
+    let s = acc.score();
+    ChannelRmse { x: s.rmse_x, theta: s.rmse_theta }
 }
 
 /// A one-file case as [`FOLDS`] cases, each with every FOLDS-th piece (the

@@ -33,7 +33,7 @@ use serde::Serialize;
 use twin::scenario::Engine;
 
 use crate::error::ReplayError;
-use crate::piecewise::{Cut, PieceOptions, Score, replay_pieces};
+use crate::piecewise::{Acc, Cut, PieceOptions, Score, replay_pieces};
 use crate::trace::Trace;
 
 pub use lumped::{Lumped, lumped};
@@ -162,28 +162,6 @@ pub(super) fn inner() -> PieceOptions {
     PieceOptions { engine: Engine::Analytic, ..PieceOptions::default() }
 }
 
-fn rmse_by_channel(cases: &[&Case], rig: &Rig, opts: PieceOptions) -> Result<ChannelRmse, String> {
-    let (mut sx, mut nx, mut st, mut nt) = (0.0, 0usize, 0.0, 0usize);
-    for c in cases {
-        let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, ..opts }).map_err(|e| e.to_string())?;
-        let s = &r.series;
-        for i in 0..c.trace.len() {
-            if !s.x_true[i].is_finite() {
-                continue;
-            }
-            if c.trace.x_recorded {
-                sx += (s.x_true[i] - s.x_logged[i]).powi(2);
-                nx += 1;
-            }
-            if let Some(th) = &c.trace.theta_rad {
-                st += (s.theta_true[i] - th[i]).powi(2);
-                nt += 1;
-            }
-        }
-    }
-    Ok(ChannelRmse { x: (nx > 0).then(|| (sx / nx as f64).sqrt()), theta: (nt > 0).then(|| (st / nt as f64).sqrt()) })
-}
-
 /// Fits `keys` on `cases` from `u0`; the optimum and the evaluations used.
 fn fit(cases: Vec<&Case>, base: &Rig, opts: &IdentifyOptions, u0: DVector<f64>) -> Result<(DVector<f64>, usize, String), ReplayError> {
     let problem = problem::Problem {
@@ -295,13 +273,15 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         }
     }
     let fitted = rig_with(&base, &opts.keys, &values).map_err(ReplayError::Input)?;
-    let held_in = rmse_by_channel(&all, &fitted, inner()).map_err(ReplayError::Input)?;
+    let mut acc = Acc::default();
+    accumulate(&mut acc, &all, &fitted)?;
+    let held_in = finish(acc);
 
     // Cross-validation.
     let (cross_validated, cross_validation) = if !opts.cross_validate {
         (None, "not run".to_string())
     } else if cases.len() >= 2 {
-        let mut acc = (0.0, 0usize, 0.0, 0usize);
+        let mut acc = Acc::default();
         for k in 0..cases.len() {
             let others: Vec<&Case> = cases.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, c)| c).collect();
             let (uk, e, _) = fit(others, &base, opts, u.clone())?;
@@ -314,7 +294,7 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         // One file: five interleaved folds of its pieces.
         let c = &cases[0];
         let folds = split_folds(c);
-        let mut acc = (0.0, 0usize, 0.0, 0usize);
+        let mut acc = Acc::default();
         for k in 0..folds.len() {
             let train: Vec<Case> = folds.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, f)| f.clone()).collect();
             let (uk, e, _) = fit(train.iter().collect(), &base, opts, u.clone())?;
