@@ -200,33 +200,10 @@ pub fn start_state(trace: &Trace, p: Piece, x_base_m: f64) -> State {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stream::DamageReport;
 
     fn trace(t: Vec<f64>, duty: Vec<i16>) -> Trace {
-        let n = t.len();
-        Trace {
-            source: "t".into(),
-            format: "csv",
-            x_m: (0..n).map(|i| i as f64 * 0.01).collect(),
-            t_s: t,
-            x_start_m: Some(0.0),
-            x_recorded: true,
-            theta_rad: None,
-            duty,
-            duty_recorded: true,
-            command_raw: None,
-            segment_key: None,
-            error_flag: None,
-            driver_offsets: true,
-            cart_held: false,
-            modes: None,
-            step_start_s: None,
-            latency_s: 0.0,
-            firmware: None,
-            damage: DamageReport::new(1),
-            lines: n as u64,
-            notes: Vec::new(),
-        }
+        let x = (0..t.len()).map(|i| i as f64 * 0.01).collect();
+        Trace::new("t", "csv", t, x, duty)
     }
 
     #[test]

@@ -67,6 +67,36 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// A trace of `t_s`, `x_m` (from the first sample, absolute at 0) and
+    /// `duty`, with nothing else logged: no angle, no keys or flags, no
+    /// latency, no damage.
+    pub fn new(source: &str, format: &'static str, t_s: Vec<f64>, x_m: Vec<f64>, duty: Vec<i16>) -> Trace {
+        let lines = t_s.len() as u64;
+        Trace {
+            source: source.to_string(),
+            format,
+            t_s,
+            x_m,
+            x_start_m: Some(0.0),
+            x_recorded: true,
+            theta_rad: None,
+            duty,
+            duty_recorded: true,
+            command_raw: None,
+            segment_key: None,
+            error_flag: None,
+            driver_offsets: true,
+            cart_held: false,
+            modes: None,
+            step_start_s: None,
+            latency_s: 0.0,
+            firmware: None,
+            damage: DamageReport::new(1),
+            lines,
+            notes: Vec::new(),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.t_s.len()
     }

@@ -5,7 +5,6 @@
 use model::Rig;
 use replay::identify::{Case, IdentifyOptions, identify, rig_with};
 use replay::piecewise::{Cut, PieceOptions, replay_pieces};
-use replay::stream::DamageReport;
 use replay::trace::Trace;
 use twin::scenario::Engine;
 
@@ -14,31 +13,10 @@ use twin::scenario::Engine;
 fn synthetic(rig: &Rig, duty: i16, name: &str) -> Case {
     let n = 600;
     let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
-    let mut trace = Trace {
-        source: name.into(),
-        format: "csv",
-        t_s: t,
-        x_m: vec![0.0; n],
-        x_start_m: Some(0.0),
-        x_recorded: true,
-        theta_rad: None,
-        // At rest for the first 5 ms, so the log's first positions give the
-        // start velocity the run had: 0.
-        duty: (0..n).map(|i| if i < 5 { 0 } else { duty }).collect(),
-        duty_recorded: true,
-        command_raw: None,
-        segment_key: None,
-        error_flag: None,
-        driver_offsets: true,
-        cart_held: false,
-        modes: None,
-        step_start_s: None,
-        latency_s: 0.0,
-        firmware: None,
-        damage: DamageReport::new(1),
-        lines: n as u64,
-        notes: Vec::new(),
-    };
+    // At rest for the first 5 ms, so the log's first positions give the
+    // start velocity the run had: 0.
+    let duty = (0..n).map(|i| if i < 5 { 0 } else { duty }).collect();
+    let mut trace = Trace::new(name, "csv", t, vec![0.0; n], duty);
     let opts = PieceOptions { detached: true, engine: Engine::Analytic, ..PieceOptions::default() };
     let r = replay_pieces(&trace, rig, Cut::Segments { on_command: false }, None, opts).unwrap();
     trace.x_m = r.series.x_true.clone();
