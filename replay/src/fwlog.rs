@@ -100,28 +100,17 @@ pub fn read_firmware_log<R: Read>(input: R, rig: &Rig, source: &str, choice: Seg
     if header.rig_fingerprint != rig.fingerprint() {
         notes.push(format!("the log's rig fingerprint {} differs from this rig's {}", header.rig_fingerprint, rig.fingerprint()));
     }
+    let duty = seg.records.iter().map(|r| r.duty).collect();
     let trace = Trace {
-        source: source.to_string(),
-        format: "firmware",
-        t_s,
-        x_m,
         x_start_m: None,
-        x_recorded: true,
         theta_rad: Some(theta),
-        duty: seg.records.iter().map(|r| r.duty).collect(),
-        duty_recorded: true,
-        command_raw: None,
-        segment_key: None,
-        error_flag: None,
-        driver_offsets: true,
-        cart_held: false,
         modes: Some(seg.records.iter().map(|r| r.mode).collect()),
-        step_start_s: None,
         latency_s: header.latency_us as f64 * 1e-6,
         firmware: Some(FirmwareTrace { header, segment: seg.index, records: seg.records, lines: seg.lines }),
         damage: analyzer.damage.clone(),
         lines: analyzer.lines,
         notes,
+        ..Trace::new(source, "firmware", t_s, x_m, duty)
     };
     Ok((trace, analyzer))
 }
