@@ -13,6 +13,7 @@ pub mod linear;
 pub mod params;
 pub mod profile;
 pub mod rig;
+pub mod spread;
 pub mod toml_place;
 pub mod urdf;
 
@@ -21,4 +22,5 @@ pub use error::ModelError;
 pub use linear::{Analysis, Equilibrium, LinearModel, Stability};
 pub use profile::HardwareProfile;
 pub use rig::{ActuatorModel, Rig, RigOrigin};
+pub use spread::IdentifiedSpread;
 pub use urdf::Mechanics;

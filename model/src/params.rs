@@ -75,7 +75,7 @@ pub enum Sampling {
 pub enum Place {
     /// In the URDF (the typed [`Mechanics`]), with its tolerance in
     /// `[urdf_tolerances]` under the same key.
-    Urdf { value: fn(&Mechanics) -> Option<f64>, set: fn(&mut Mechanics, f64), tol: fn(&UrdfTolerances) -> &Tolerance },
+    Urdf { value: fn(&Mechanics) -> Option<f64>, set: fn(&mut Mechanics, f64), tol: fn(&UrdfTolerances) -> &Tolerance, tol_mut: fn(&mut UrdfTolerances) -> &mut Tolerance },
     /// A `rig.toml` parameter `{ value, tol, source }`.
     Profile { param: fn(&HardwareProfile) -> &Param, param_mut: fn(&mut HardwareProfile) -> &mut Param },
     /// Gravity: the rig's own value (a bare URDF has one too), written in
@@ -146,7 +146,7 @@ macro_rules! urdf {
             alias: None,
             rule: Rule::$rule,
             sampling: $sampling,
-            place: Place::Urdf { value: |m| Some(m.$field), set: |m, v| m.$field = v, tol: |t| &t.$field },
+            place: Place::Urdf { value: |m| Some(m.$field), set: |m, v| m.$field = v, tol: |t| &t.$field, tol_mut: |t| &mut t.$field },
         }
     };
 }
@@ -179,7 +179,7 @@ pub static PARAMS: &[ParamDef] = &[
         alias: None,
         rule: Rule::Positive,
         sampling: Fixed,
-        place: Place::Urdf { value: |m| m.effort_limit_n, set: |m, v| m.effort_limit_n = Some(v), tol: |t| &t.effort_limit_n },
+        place: Place::Urdf { value: |m| m.effort_limit_n, set: |m, v| m.effort_limit_n = Some(v), tol: |t| &t.effort_limit_n, tol_mut: |t| &mut t.effort_limit_n },
     },
     ParamDef { key: "environment.gravity_m_s2", alias: Some("gravity_m_s2"), rule: Rule::Positive, sampling: Uniform, place: Place::Gravity },
     profile!("supply.voltage_v", supply.voltage_v, Positive, Uniform),

@@ -7,6 +7,7 @@ use crate::dynamics::PlantParams;
 use crate::error::ModelError;
 use crate::params::{self, Place};
 use crate::profile::HardwareProfile;
+use crate::spread::IdentifiedSpread;
 use crate::urdf::{Mechanics, embedded_path, parse_urdf, read_urdf_file};
 
 /// The embedded default rig's files, compiled into the binary.
@@ -16,6 +17,9 @@ pub const SEED_GAINS: &str = include_str!("../rigs/seed/gains.toml");
 
 /// Gravity used for a bare URDF when none is given.
 pub const STANDARD_GRAVITY_M_S2: f64 = 9.81;
+/// Campaigns draw identified parameters within this many standard errors
+/// ([`IdentifiedSpread`]).
+pub const IDENTIFIED_SIGMAS: f64 = 3.0;
 
 /// Where a rig was loaded from.
 #[derive(Debug, Clone, PartialEq)]
@@ -125,9 +129,12 @@ impl Rig {
             if let Err(e) = self.overridden(key, value) {
                 return Err(fail(key, v.span(), e.to_string()));
             }
-            if (value - nominal).abs() > tol * (1.0 + 1e-12) {
+            // An identified value carries its own uncertainty (the campaign
+            // samples around it, as wide as that); a value without one is a
+            // hand measurement the profile's tolerance must cover.
+            if !m.standard_errors.contains_key(key) && (value - nominal).abs() > tol * (1.0 + 1e-12) {
                 return Err(fail(key, v.span(), format!(
-                    "measured {key} = {value} lies outside the profile's {nominal} ± {tol}: expected a value within the tolerance (widen tol if the measurement is right)")));
+                    "measured {key} = {value} lies outside the profile's {nominal} ± {tol}: expected a value within the tolerance (widen tol if the measurement is right, or give its standard error)")));
             }
         }
         for (key, se) in &m.standard_errors {
@@ -139,6 +146,23 @@ impl Rig {
             if !(se.get_ref().is_finite() && *se.get_ref() >= 0.0) {
                 return Err(fail(format!("{} : expected a standard error ≥ 0", se.get_ref())));
             }
+        }
+        for (a, row) in &m.correlations {
+            for (b, rho) in row {
+                let pos = (rho.span().end > 0 && rho.span().end <= text.len()).then(|| crate::error::TextPos::of_offset(text, rho.span().start));
+                let fail = |message: String| ModelError::Profile { file: profile_path.to_path_buf(), pos, key: format!("measured.correlations.{a}.{b}"), message };
+                if !(m.standard_errors.contains_key(a) && m.standard_errors.contains_key(b)) || a == b {
+                    return Err(fail(format!("a correlation of '{a}' with '{b}': expected two different keys that both have a standard error")));
+                }
+                if !(rho.get_ref().abs() <= 1.0) {
+                    return Err(fail(format!("{}: expected a correlation within [-1, 1]", rho.get_ref())));
+                }
+            }
+        }
+        if let Some(spread) = self.identified_spread()
+            && let Err(e) = spread.cholesky()
+        {
+            return Err(ModelError::Profile { file: profile_path.to_path_buf(), pos: None, key: "measured.correlations".into(), message: e });
         }
         Ok(())
     }
@@ -174,6 +198,34 @@ impl Rig {
             h.measured = None;
         }
         Ok(rig)
+    }
+
+    /// The identified values' joint uncertainty: the `[measured]` keys
+    /// that have a standard error, with their correlations. `None`: no
+    /// identified values.
+    pub fn identified_spread(&self) -> Option<IdentifiedSpread> {
+        let m = self.hardware.as_ref()?.measured.as_ref()?;
+        let keys: Vec<String> = m.standard_errors.keys().filter(|k| m.values.contains_key(*k)).cloned().collect();
+        if keys.is_empty() {
+            return None;
+        }
+        let n = keys.len();
+        let mut corr = vec![vec![0.0; n]; n];
+        for (a, ka) in keys.iter().enumerate() {
+            corr[a][a] = 1.0;
+            for (b, kb) in keys.iter().enumerate() {
+                let rho = m.correlations.get(ka).and_then(|r| r.get(kb)).or_else(|| m.correlations.get(kb).and_then(|r| r.get(ka)));
+                if let (true, Some(rho)) = (a != b, rho) {
+                    corr[a][b] = *rho.get_ref();
+                }
+            }
+        }
+        Some(IdentifiedSpread {
+            values: keys.iter().map(|k| *m.values[k].get_ref()).collect(),
+            sigmas: keys.iter().map(|k| *m.standard_errors[k].get_ref()).collect(),
+            correlation: corr,
+            keys,
+        })
     }
 
     /// The `[measured]` values and their source, for reports.

@@ -256,10 +256,19 @@ fn rig_fail(text: &str) -> ModelError {
     }
 }
 
+/// The seed profile with its `[measured]` table replaced by `table` (the
+/// seed's own is the identification's, with standard errors).
+fn with_measured(table: &str) -> String {
+    let at = SEED_PROFILE.find("\n[measured]").expect("the seed profile has [measured]");
+    format!("{}\n{table}\n", &SEED_PROFILE[..at])
+}
+
+const HAND: &str = "[measured]\nsource = \"by hand\"\n";
+
 #[test]
 fn a_measured_value_outside_its_tolerance_is_refused_at_its_place() {
     // Kt's tolerance is ±0.0005 about 0.00979762.
-    let text = edit("\"motor.torque_constant_n_m_a\" = 0.00953", "\"motor.torque_constant_n_m_a\" = 0.0090");
+    let text = with_measured(&format!("{HAND}values = {{ \"motor.torque_constant_n_m_a\" = 0.0090 }}"));
     let e = rig_fail(&text);
     check(&e, "measured.values.motor.torque_constant_n_m_a", pos_in(&text, "\"motor.torque_constant_n_m_a\" = 0.0090", "0.0090"), &["within the tolerance", "0.00979762 ± 0.0005"]);
 }
@@ -267,14 +276,39 @@ fn a_measured_value_outside_its_tolerance_is_refused_at_its_place() {
 #[test]
 fn a_measured_mechanical_value_is_checked_against_the_urdf_and_its_tolerance() {
     // The URDF's Coulomb level is 0.06 N with ±0.04 from [urdf_tolerances].
-    let text = edit("cart_coulomb_n = 0.054", "cart_coulomb_n = 0.11");
+    let text = with_measured(&format!("{HAND}values = {{ cart_coulomb_n = 0.11 }}"));
     let e = rig_fail(&text);
     check(&e, "measured.values.cart_coulomb_n", pos_in(&text, "cart_coulomb_n = 0.11", "0.11"), &["0.06 ± 0.04"]);
 }
 
 #[test]
+fn an_identified_value_carries_its_own_uncertainty_and_may_leave_the_tolerance() {
+    // The same 0.11 N with a standard error: an identification that found
+    // the builder's tolerance too narrow; the campaign samples around it.
+    let text = with_measured(&format!("{HAND}values = {{ cart_coulomb_n = 0.11 }}\nstandard_errors = {{ cart_coulomb_n = 0.01 }}"));
+    let rig = Rig::from_texts(RigOrigin::Embedded, Path::new(FILE), &text, Path::new("rigs/test/cartpole.urdf"), SEED_URDF).expect("loads");
+    let sp = rig.identified_spread().expect("one identified value");
+    assert_eq!((sp.keys.as_slice(), sp.values.as_slice(), sp.sigmas.as_slice()), (&["cart_coulomb_n".to_string()][..], &[0.11][..], &[0.01][..]));
+}
+
+#[test]
+fn a_correlation_must_pair_identified_keys_and_lie_within_one() {
+    let base = format!("{HAND}values = {{ cart_coulomb_n = 0.07, \"motor.resistance_ohm\" = 5.9 }}\nstandard_errors = {{ cart_coulomb_n = 0.01, \"motor.resistance_ohm\" = 0.1 }}\n");
+    let text = format!("{}correlations = {{ cart_coulomb_n = {{ \"motor.resistance_ohm\" = 1.5 }} }}", with_measured(&base));
+    let e = rig_fail(&text);
+    check(&e, "measured.correlations.cart_coulomb_n.motor.resistance_ohm", pos_in(&text, "\"motor.resistance_ohm\" = 1.5", "1.5"), &["within [-1, 1]"]);
+    let text = format!("{}correlations = {{ cart_coulomb_n = {{ cart_viscous_n_s_m = 0.5 }} }}", with_measured(&base));
+    let e = rig_fail(&text);
+    check(&e, "measured.correlations.cart_coulomb_n.cart_viscous_n_s_m", pos_in(&text, "cart_viscous_n_s_m = 0.5", "0.5"), &["both have a standard error"]);
+    let text = format!("{}correlations = {{ cart_coulomb_n = {{ \"motor.resistance_ohm\" = -0.9 }} }}", with_measured(&base));
+    let rig = Rig::from_texts(RigOrigin::Embedded, Path::new(FILE), &text, Path::new("rigs/test/cartpole.urdf"), SEED_URDF).expect("loads");
+    let sp = rig.identified_spread().unwrap();
+    assert_eq!(sp.correlation, vec![vec![1.0, -0.9], vec![-0.9, 1.0]]);
+}
+
+#[test]
 fn an_unknown_measured_parameter_is_refused_with_the_known_ones() {
-    let text = edit("cart_coulomb_n = 0.054", "cart_friction = 0.054");
+    let text = with_measured(&format!("{HAND}values = {{ cart_friction = 0.054 }}"));
     let e = rig_fail(&text);
     check(&e, "measured.values.cart_friction", pos_in(&text, "cart_friction = 0.054", "0.054"), &["unknown parameter", "cart_coulomb_n", "motor.resistance_ohm"]);
 }

@@ -172,3 +172,71 @@ fn pieces_rrd(path: &Path, trace: &Trace, r: &crate::piecewise::PiecewiseReplay)
     rec.flush_blocking().map_err(err)?;
     Ok(())
 }
+
+/// `replay identify --rrd`: every log with the twin's predictions before
+/// and after identification (rapier plant, each piece from its logged
+/// start), the builder's model beside them, and the errors; one tab per log.
+pub fn write_identify_rrd(path: &Path, cases: &[crate::identify::Case], r: &crate::identify::Identification) -> Result<(), ReplayError> {
+    identify_rrd(path, cases, r).map_err(|e| ReplayError::io(path, e))
+}
+
+fn identify_rrd(path: &Path, cases: &[crate::identify::Case], r: &crate::identify::Identification) -> Result<(), String> {
+    let rec = rerun::RecordingStreamBuilder::new("cartpole-identify").recording_name("replay identify").save(path).map_err(|e| format!("cannot write the recording: {e}"))?;
+    // Entity paths by position, so odd file names cannot clash or nest.
+    let entity = |k: usize| format!("identify/log{k}");
+    let mut tabs = Vec::new();
+    for (k, (c, f)) in cases.iter().zip(&r.files).enumerate() {
+        let e = entity(k);
+        let mut views: Vec<rerun::blueprint::ContainerLike> = Vec::new();
+        if c.trace.x_recorded {
+            views.push(TimeSeriesView::new("x [m]: log, before, after, builder").with_origin(format!("/{e}/x")).into());
+        }
+        if c.trace.theta_rad.is_some() {
+            views.push(TimeSeriesView::new("θ [rad]: log, before, after, builder").with_origin(format!("/{e}/theta")).into());
+        }
+        views.push(TimeSeriesView::new("prediction errors").with_origin(format!("/{e}/error")).into());
+        tabs.push(Vertical::new(views).with_name(f.name.clone()).into());
+    }
+    let blueprint = Blueprint::new(rerun::blueprint::Tabs::new(tabs));
+    blueprint.send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
+    for (k, (c, f)) in cases.iter().zip(&r.files).enumerate() {
+        let e = entity(k);
+        let t = &c.trace;
+        let send = |name: &str, values: &[f64], logged: Option<&[f64]>| -> Result<(), String> {
+            // Only the samples a piece predicted (NaN elsewhere).
+            let at: Vec<usize> = (0..t.len()).filter(|&i| values[i].is_finite() && logged.is_none_or(|l| l[i].is_finite())).collect();
+            let v: Vec<f64> = at.iter().map(|&i| values[i] - logged.map_or(0.0, |l| l[i])).collect();
+            let time = TimeColumn::new_duration_secs(TIMELINE, at.iter().map(|&i| t.t_s[i]));
+            rec.send_columns(format!("{e}/{name}"), [time], rerun::Scalars::new(v).columns_of_unit_batches().map_err(err)?).map_err(err)
+        };
+        let (b, a) = (&f.series_before, &f.series_after);
+        let has_builder = f.builder.is_some();
+        if t.x_recorded {
+            send("x/log", &a.x_logged, None)?;
+            send("x/before", &b.x_true, None)?;
+            send("x/after", &a.x_true, None)?;
+            send("error/x_before", &b.x_true, Some(&a.x_logged))?;
+            send("error/x_after", &a.x_true, Some(&a.x_logged))?;
+            if has_builder {
+                send("x/builder", &a.x_builder, None)?;
+            }
+        }
+        if let Some(th) = &t.theta_rad {
+            send("theta/log", th, None)?;
+            send("theta/before", &b.theta_true, None)?;
+            send("theta/after", &a.theta_true, None)?;
+            send("error/theta_before", &b.theta_true, Some(th))?;
+            send("error/theta_after", &a.theta_true, Some(th))?;
+            if has_builder {
+                send("theta/builder", &a.theta_builder, None)?;
+            }
+        }
+        for (name, color) in [("log", [30, 30, 30]), ("before", [150, 150, 150]), ("after", [220, 90, 20]), ("builder", [40, 110, 220])] {
+            for ch in ["x", "theta"] {
+                rec.log_static(format!("{e}/{ch}/{name}"), &rerun::SeriesLines::new().with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]).with_names([name])).map_err(err)?;
+            }
+        }
+    }
+    rec.flush_blocking().map_err(err)?;
+    Ok(())
+}

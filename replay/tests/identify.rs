@@ -21,7 +21,7 @@ fn synthetic(rig: &Rig, duty: i16, name: &str) -> Case {
     let r = replay_pieces(&trace, rig, Cut::Segments { on_command: false }, None, opts).unwrap();
     trace.x_m = r.series.x_true.clone();
     assert!(trace.x_m[..6].iter().all(|x| *x == 0.0), "at rest before the step");
-    Case { name: name.into(), trace, cut: Cut::Segments { on_command: false }, detached: true }
+    Case { name: name.into(), trace, cut: Cut::Segments { on_command: false }, detached: true, weight: 1.0 }
 }
 
 #[test]
@@ -56,6 +56,26 @@ fn a_command_that_never_moves_the_cart_is_not_identifiable() {
     opts.cross_validate = false;
     let e = identify(&[still], &Rig::seed(), &opts).unwrap_err().to_string();
     assert!(e.contains("not identifiable") && e.contains("motor.torque_constant_n_m_a"), "{e}");
+}
+
+#[test]
+fn a_cart_only_log_says_nothing_about_the_pendulum() {
+    // The cart moves well, but with the pendulum off the predictions hardly
+    // depend on its inertia and damping: refused, not a made-up number.
+    let seed = Rig::seed().as_measured().unwrap();
+    let mut opts = IdentifyOptions::new(vec!["inertia_com_kg_m2", "pivot_damping_n_m_s_rad"]);
+    opts.cross_validate = false;
+    let e = identify(&[synthetic(&seed, 40, "d40")], &Rig::seed(), &opts).unwrap_err().to_string();
+    assert!(e.contains("not identifiable") && e.contains("inertia_com_kg_m2"), "{e}");
+}
+
+#[test]
+fn relative_weights_ask_as_much_of_every_log_relative_to_the_reference() {
+    let w = replay::identify::relative_weights(&[1.0, 2.0, 4.0]).unwrap();
+    // Inverse to the reference error, mean square 1.
+    assert!((w[0] / w[1] - 2.0).abs() < 1e-12 && (w[1] / w[2] - 2.0).abs() < 1e-12, "{w:?}");
+    assert!((w.iter().map(|v| v * v).sum::<f64>() / 3.0 - 1.0).abs() < 1e-12);
+    assert!(replay::identify::relative_weights(&[1.0, 0.0]).unwrap_err().to_string().contains("expected > 0"));
 }
 
 #[test]

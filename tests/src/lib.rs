@@ -57,3 +57,25 @@ pub fn scratch(name: &str) -> PathBuf {
 pub fn run(exe: &str, args: &[&str]) -> Output {
     Command::new(exe).current_dir(repo_root()).args(args).output().unwrap_or_else(|e| panic!("{exe}: {e}"))
 }
+
+/// A Python with the Rerun SDK (PyPI rerun-sdk 0.36.3) to read recordings
+/// back: $RERUN_PYTHON or the venv `.ci/run` makes. The one rule: skip
+/// visibly (None) on a user's clone, fail under CI.
+pub fn rerun_python() -> Option<PathBuf> {
+    let candidates = [std::env::var_os("RERUN_PYTHON").map(PathBuf::from), Some(repo_root().join("target/ci/venv/bin/python"))];
+    for c in candidates.into_iter().flatten() {
+        let ok = std::process::Command::new(&c).args(["-c", "import rerun.experimental"]).output().is_ok_and(|o| o.status.success());
+        if ok {
+            return Some(c);
+        }
+    }
+    required("recording", repo_root().join("target/ci/venv/bin/python"), "the Rerun SDK: pip install rerun-sdk==0.36.3, or set RERUN_PYTHON")
+}
+
+/// What a recording holds, per entity path (tests/py/rrd_summary.py: rows,
+/// static, timelines, components), read with the Rerun SDK.
+pub fn rrd_summary(python: &Path, rrd: &Path) -> serde_json::Value {
+    let out = std::process::Command::new(python).arg(repo_root().join("tests/py/rrd_summary.py")).arg(rrd).output().expect("python runs");
+    assert!(out.status.success(), "rrd_summary.py failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("JSON summary")
+}

@@ -4,33 +4,14 @@
 //! Reading needs the Rerun SDK (PyPI rerun-sdk 0.36.3): `.ci/run` installs it
 //! in target/ci/venv and sets RERUN_PYTHON; elsewhere the test skips visibly.
 
-use std::path::PathBuf;
-use std::process::Command;
-
 use serde_json::Value;
-use test_support::{repo_root, scratch};
+use test_support::scratch;
 
 fn twin(args: &[&str]) -> std::process::Output {
     test_support::run(env!("CARGO_BIN_EXE_twin"), args)
 }
 
-fn rerun_python() -> Option<PathBuf> {
-    let candidates = [std::env::var_os("RERUN_PYTHON").map(PathBuf::from), Some(repo_root().join("target/ci/venv/bin/python"))];
-    for c in candidates.into_iter().flatten() {
-        let ok = Command::new(&c).args(["-c", "import rerun.experimental"]).output().is_ok_and(|o| o.status.success());
-        if ok {
-            return Some(c);
-        }
-    }
-    // The one rule: skip visibly on a user's clone, fail under CI.
-    test_support::required("recording", repo_root().join("target/ci/venv/bin/python"), "the Rerun SDK: pip install rerun-sdk==0.36.3, or set RERUN_PYTHON")
-}
-
-fn summary(python: &PathBuf, rrd: &std::path::Path) -> Value {
-    let out = Command::new(python).arg(repo_root().join("tests/py/rrd_summary.py")).arg(rrd).output().expect("python runs");
-    assert!(out.status.success(), "rrd_summary.py failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("JSON summary")
-}
+use test_support::{rerun_python, rrd_summary as summary};
 
 #[test]
 fn default_run_recording_has_the_rig_the_signals_and_one_row_per_control_period() {

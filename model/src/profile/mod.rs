@@ -350,6 +350,10 @@ pub struct Measured {
     /// Parameter key → the identification's standard error (same unit).
     #[serde(default)]
     pub standard_errors: std::collections::BTreeMap<String, Spanned<f64>>,
+    /// Correlations of the identified values' errors: key → other key → ρ
+    /// (each pair once; the campaign draws correlated values jointly).
+    #[serde(default)]
+    pub correlations: std::collections::BTreeMap<String, std::collections::BTreeMap<String, Spanned<f64>>>,
     /// The logs the values were identified from.
     #[serde(default)]
     pub files: Vec<String>,

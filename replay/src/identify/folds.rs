@@ -52,7 +52,7 @@ pub(super) fn split_folds(c: &Case) -> Vec<Case> {
             t.error_flag = c.trace.error_flag.as_ref().map(|e| idx.iter().map(|&i| e[i]).collect());
             t.segment_key = Some(key);
             t.x_start_m = c.trace.x_start_m;
-            Case { name: format!("{} fold {k}", c.name), trace: t, cut: Cut::Segments { on_command: false }, detached: c.detached }
+            Case { name: format!("{} fold {k}", c.name), trace: t, cut: Cut::Segments { on_command: false }, detached: c.detached, weight: c.weight }
         })
         .collect()
 }

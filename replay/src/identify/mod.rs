@@ -32,8 +32,9 @@ use nalgebra_lm::DVector;
 use serde::Serialize;
 use twin::scenario::Engine;
 
+use crate::baseline::BuilderModel;
 use crate::error::ReplayError;
-use crate::piecewise::{Acc, Cut, PieceOptions, Score, replay_pieces};
+use crate::piecewise::{Acc, Cut, PieceOptions, Score, Series, replay_pieces};
 use crate::trace::Trace;
 
 pub use lumped::{Lumped, lumped};
@@ -46,6 +47,13 @@ pub const CORRELATION_WARNING: f64 = 0.95;
 /// A parameter whose Jacobian column is below this fraction of the largest
 /// is not identifiable from the logs.
 pub const SENSITIVITY_FLOOR: f64 = 1e-6;
+/// A parameter whose change by a factor e moves the predictions by less
+/// than this many residual scales (RMS) is not identifiable: 0.01 of the
+/// default 1 mm is 10 µm, a hundredth of a seed encoder count.
+pub const MIN_EFFECT_SIGMAS: f64 = 0.01;
+/// A fitted value whose standard error (Jacobian) exceeds this fraction
+/// of it is refused as not identifiable.
+pub const MAX_RELATIVE_ERROR: f64 = 0.5;
 /// Folds of the pieces when there is one file.
 pub const FOLDS: usize = 5;
 
@@ -56,6 +64,23 @@ pub struct Case {
     pub trace: Trace,
     pub cut: Cut,
     pub detached: bool,
+    /// Scale of this log's residuals (1: every log weighs the same; see
+    /// [`relative_weights`]).
+    pub weight: f64,
+}
+
+/// Weights that score each log relative to a reference predictor's error
+/// on it (`reference[i]`, any unit, > 0): the fit then minimises the sum of
+/// (twin error / reference error)² over the logs, so a log the reference
+/// already predicts well asks as much of the twin, relatively, as one it
+/// predicts badly. Normalised to a mean squared weight of 1.
+pub fn relative_weights(reference: &[f64]) -> Result<Vec<f64>, ReplayError> {
+    if let Some(bad) = reference.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        return Err(ReplayError::Input(format!("a reference error of {bad}: expected > 0 on every log to weigh by it")));
+    }
+    let inv: Vec<f64> = reference.iter().map(|r| 1.0 / r).collect();
+    let ms = inv.iter().map(|w| w * w).sum::<f64>() / inv.len().max(1) as f64;
+    Ok(inv.iter().map(|w| w / ms.sqrt()).collect())
 }
 
 /// The parameter groups `--fit` accepts, besides single keys.
@@ -107,11 +132,17 @@ pub struct IdentifyOptions {
     pub sigma_theta_rad: f64,
     pub max_evaluations: usize,
     pub cross_validate: bool,
+    /// The rig builder's own model (`baseline.toml`), reported beside the
+    /// twin on every file.
+    pub builder: Option<BuilderModel>,
+    /// Score each log relative to the builder's error on it
+    /// ([`relative_weights`]) instead of weighing the logs equally.
+    pub relative_to_builder: bool,
 }
 
 impl IdentifyOptions {
     pub fn new(keys: Vec<&'static str>) -> IdentifyOptions {
-        IdentifyOptions { keys, sigma_x_m: 1e-3, sigma_theta_rad: 1e-2, max_evaluations: 200, cross_validate: true }
+        IdentifyOptions { keys, sigma_x_m: 1e-3, sigma_theta_rad: 1e-2, max_evaluations: 200, cross_validate: true, builder: None, relative_to_builder: false }
     }
 }
 
@@ -121,7 +152,46 @@ pub struct Fitted {
     pub key: &'static str,
     pub start: f64,
     pub value: f64,
+    /// From the Jacobian at the optimum (a lower bound: see the module doc).
     pub standard_error: f64,
+    /// The jackknife's over the cross-validation fits (None without them):
+    /// how far the value moves when one file (or fold) is left out.
+    pub jackknife_error: Option<f64>,
+}
+
+impl Fitted {
+    /// The uncertainty written into `[measured]` and sampled by campaigns:
+    /// the larger of the two estimates.
+    pub fn uncertainty(&self) -> f64 {
+        self.standard_error.max(self.jackknife_error.unwrap_or(0.0))
+    }
+}
+
+/// The delete-one (or delete-one-fold) jackknife covariance of the
+/// parameters from the fits that each left one part out.
+fn jackknife(fits: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let n = fits.len() as f64;
+    let Some(first) = fits.first() else { return Vec::new() };
+    let p = first.len();
+    let mean: Vec<f64> = (0..p).map(|k| fits.iter().map(|f| f[k]).sum::<f64>() / n).collect();
+    (0..p)
+        .map(|a| (0..p).map(|b| (n - 1.0) / n * fits.iter().map(|f| (f[a] - mean[a]) * (f[b] - mean[b])).sum::<f64>()).collect())
+        .collect()
+}
+
+/// A covariance matrix as correlations (0 where a variance is 0).
+fn correlation_of(cov: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let n = cov.len();
+    (0..n)
+        .map(|a| {
+            (0..n)
+                .map(|b| {
+                    let d = (cov[a][a] * cov[b][b]).sqrt();
+                    if a == b { 1.0 } else if d > 0.0 { (cov[a][b] / d).clamp(-1.0, 1.0) } else { 0.0 }
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Per-file figures, rapier plant, before and after.
@@ -131,6 +201,16 @@ pub struct FileFit {
     pub pieces: usize,
     pub before: Score,
     pub after: Score,
+    /// The builder's model on the same pieces (when the rig has one).
+    pub builder: Option<Score>,
+    /// The weight the log had in the fit.
+    pub weight: f64,
+    /// The rapier plant's predictions before and after (with the builder's
+    /// model's in `after`), for recordings.
+    #[serde(skip)]
+    pub series_before: Series,
+    #[serde(skip)]
+    pub series_after: Series,
 }
 
 /// Pooled RMSE per channel, m and rad.
@@ -146,6 +226,9 @@ pub struct Identification {
     pub params: Vec<Fitted>,
     /// Pairs correlated above [`CORRELATION_WARNING`].
     pub correlations: Vec<(String, String, f64)>,
+    /// The correlations of the parameters' uncertainty ([`Fitted::uncertainty`]):
+    /// the jackknife's when cross-validation ran, else the Jacobian's.
+    pub uncertainty_correlation: Vec<Vec<f64>>,
     pub warnings: Vec<String>,
     pub files: Vec<FileFit>,
     /// Held-in (all logs) and cross-validated RMSE of the analytic plant.
@@ -155,6 +238,13 @@ pub struct Identification {
     pub evaluations: usize,
     pub optimiser: String,
     pub wall_s: f64,
+}
+
+/// A score as one figure in residual units: the RMS over its channels of
+/// RMSE / sigma.
+fn in_sigmas(s: &Score, opts: &IdentifyOptions) -> f64 {
+    let parts: Vec<f64> = [s.rmse_x.map(|v| v / opts.sigma_x_m), s.rmse_theta.map(|v| v / opts.sigma_theta_rad)].into_iter().flatten().collect();
+    (parts.iter().map(|v| v * v).sum::<f64>() / parts.len().max(1) as f64).sqrt()
 }
 
 /// The analytic plant inside the optimiser.
@@ -207,6 +297,29 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         let v = if v > 0.0 { v } else if tol > 0.0 { tol / 2.0 } else { 1e-6 };
         start.push(v);
     }
+    // The builder's error on every log, for the report and (if asked) the
+    // weights.
+    let mut builder_scores = Vec::new();
+    for c in cases {
+        let o = PieceOptions { detached: c.detached, ..PieceOptions::default() };
+        builder_scores.push(match &opts.builder {
+            Some(b) => replay_pieces(&c.trace, &base, c.cut, Some(b), o)?.builder,
+            None => None,
+        });
+    }
+    let weighted: Vec<Case>;
+    let cases: &[Case] = if opts.relative_to_builder {
+        let mut reference = Vec::new();
+        for (c, s) in cases.iter().zip(&builder_scores) {
+            let s = s.as_ref().ok_or_else(|| ReplayError::Input(format!("{}: weighing relative to the builder's model needs one (the rig's baseline.toml)", c.name)))?;
+            reference.push(in_sigmas(s, opts));
+        }
+        let w = relative_weights(&reference)?;
+        weighted = cases.iter().zip(w).map(|(c, w)| Case { weight: c.weight * w, ..c.clone() }).collect();
+        &weighted
+    } else {
+        cases
+    };
     let all: Vec<&Case> = cases.iter().collect();
     let scored: usize = {
         let rig0 = rig_with(&base, &opts.keys, &start).map_err(ReplayError::Input)?;
@@ -228,7 +341,12 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let j0 = probe.jacobian_at(&u0).ok_or_else(|| ReplayError::Input("the twin could not predict the logs at the profile's values".into()))?;
     let norms: Vec<f64> = (0..opts.keys.len()).map(|k| j0.column(k).norm()).collect();
     let top = norms.iter().cloned().fold(0.0, f64::max);
-    let dead: Vec<&str> = opts.keys.iter().zip(&norms).filter(|(_, n)| !(**n > SENSITIVITY_FLOOR * top) || top == 0.0).map(|(k, _)| *k).collect();
+    // Also in absolute terms: a parameter whose change by a factor e moves
+    // the predictions by less than MIN_EFFECT_SIGMAS (RMS, in residual
+    // scales) is invisible in any real log, however clean this one is.
+    let rms = |n: f64| n / (j0.nrows().max(1) as f64).sqrt();
+    let dead: Vec<&str> =
+        opts.keys.iter().zip(&norms).filter(|(_, n)| !(**n > SENSITIVITY_FLOOR * top) || top == 0.0 || rms(**n) < MIN_EFFECT_SIGMAS).map(|(k, _)| *k).collect();
     if !dead.is_empty() {
         return Err(ReplayError::Input(format!(
             "{} not identifiable from these logs: the predictions do not depend on {} (a command that never moves the cart, or no pendulum motion?)",
@@ -257,7 +375,18 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let cov = cov * s2;
     let mut params = Vec::new();
     for k in 0..n {
-        params.push(Fitted { key: opts.keys[k], start: start[k], value: values[k], standard_error: values[k] * cov[(k, k)].max(0.0).sqrt() });
+        params.push(Fitted { key: opts.keys[k], start: start[k], value: values[k], standard_error: values[k] * cov[(k, k)].max(0.0).sqrt(), jackknife_error: None });
+    }
+    // A parameter the logs barely depend on comes out with any value: say
+    // so instead of writing a number.
+    let vague: Vec<String> = params.iter().filter(|p| !(p.standard_error <= MAX_RELATIVE_ERROR * p.value)).map(|p| format!("{} (± {:.0} %)", p.key, 100.0 * p.standard_error / p.value)).collect();
+    if !vague.is_empty() {
+        return Err(ReplayError::Input(format!(
+            "{} not identifiable from these logs: the predictions hardly depend on {} (a standard error above {:.0} % of the value; logs that excite it are needed)",
+            vague.join(", "),
+            if vague.len() == 1 { "it" } else { "them" },
+            100.0 * MAX_RELATIVE_ERROR
+        )));
     }
     let mut correlations = Vec::new();
     for a in 0..n {
@@ -278,6 +407,7 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let held_in = finish(acc);
 
     // Cross-validation.
+    let mut left_out_fits: Vec<Vec<f64>> = Vec::new();
     let (cross_validated, cross_validation) = if !opts.cross_validate {
         (None, "not run".to_string())
     } else if cases.len() >= 2 {
@@ -286,8 +416,10 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             let others: Vec<&Case> = cases.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, c)| c).collect();
             let (uk, e, _) = fit(others, &base, opts, u.clone())?;
             evaluations += e;
-            let rig_k = rig_with(&base, &opts.keys, &uk.iter().map(|v| v.exp()).collect::<Vec<_>>()).map_err(ReplayError::Input)?;
+            let vk: Vec<f64> = uk.iter().map(|v| v.exp()).collect();
+            let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
             accumulate(&mut acc, &[&cases[k]], &rig_k)?;
+            left_out_fits.push(vk);
         }
         (Some(finish(acc)), format!("leave one file out ({} fits)", cases.len()))
     } else {
@@ -299,10 +431,23 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             let train: Vec<Case> = folds.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, f)| f.clone()).collect();
             let (uk, e, _) = fit(train.iter().collect(), &base, opts, u.clone())?;
             evaluations += e;
-            let rig_k = rig_with(&base, &opts.keys, &uk.iter().map(|v| v.exp()).collect::<Vec<_>>()).map_err(ReplayError::Input)?;
+            let vk: Vec<f64> = uk.iter().map(|v| v.exp()).collect();
+            let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
             accumulate(&mut acc, &[&folds[k]], &rig_k)?;
+            left_out_fits.push(vk);
         }
         (Some(finish(acc)), format!("{} interleaved folds of the pieces", folds.len()))
+    };
+
+    let jacobian_cov: Vec<Vec<f64>> = (0..n).map(|a| (0..n).map(|b| cov[(a, b)]).collect()).collect();
+    let uncertainty_correlation = if left_out_fits.len() >= 2 {
+        let jk = jackknife(&left_out_fits);
+        for (k, p) in params.iter_mut().enumerate() {
+            p.jackknife_error = Some(jk[k][k].max(0.0).sqrt());
+        }
+        correlation_of(&jk)
+    } else {
+        correlation_of(&jacobian_cov)
     };
 
     // The final check on the twin's own (rapier) plant.
@@ -310,12 +455,25 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     for c in cases {
         let o = PieceOptions { detached: c.detached, ..PieceOptions::default() };
         let before = replay_pieces(&c.trace, &rig_with(&base, &opts.keys, &start).map_err(ReplayError::Input)?, c.cut, None, o)?;
-        let after = replay_pieces(&c.trace, &fitted, c.cut, None, o)?;
-        files.push(FileFit { name: c.name.clone(), pieces: after.pieces.len(), before: before.twin, after: after.twin });
+        let after = replay_pieces(&c.trace, &fitted, c.cut, opts.builder.as_ref(), o)?;
+        files.push(FileFit {
+            name: c.name.clone(),
+            pieces: after.pieces.len(),
+            before: before.twin,
+            after: after.twin,
+            builder: None,
+            weight: c.weight,
+            series_before: before.series,
+            series_after: after.series,
+        });
+    }
+    for (f, b) in files.iter_mut().zip(builder_scores) {
+        f.builder = b;
     }
     Ok(Identification {
         params,
         correlations,
+        uncertainty_correlation,
         warnings,
         files,
         held_in,

@@ -40,7 +40,7 @@ pub fn rig_with(base: &Rig, keys: &[&'static str], values: &[f64]) -> Result<Rig
 /// Residuals of `cases` on `rig`, in the order every call gives them.
 /// Each log weighs the same whatever its length: its residuals are scaled
 /// by √(mean samples per log / its samples), so a long slow run does not
-/// outvote a short fast one.
+/// outvote a short fast one, times the log's own `weight`.
 pub fn residuals_of(cases: &[&Case], rig: &Rig, opts: PieceOptions, sigma: (f64, f64)) -> Result<Vec<f64>, String> {
     let mut per_case = Vec::with_capacity(cases.len());
     for c in cases {
@@ -58,14 +58,14 @@ pub fn residuals_of(cases: &[&Case], rig: &Rig, opts: PieceOptions, sigma: (f64,
                 out.push((s.theta_true[i] - th[i]) / sigma.1);
             }
         }
-        per_case.push(out);
+        per_case.push((out, c.weight));
     }
-    let total: usize = per_case.iter().map(Vec::len).sum();
+    let total: usize = per_case.iter().map(|(r, _)| r.len()).sum();
     let mean = total as f64 / per_case.len().max(1) as f64;
     Ok(per_case
         .into_iter()
-        .flat_map(|r| {
-            let w = if r.is_empty() { 1.0 } else { (mean / r.len() as f64).sqrt() };
+        .flat_map(|(r, weight)| {
+            let w = weight * if r.is_empty() { 1.0 } else { (mean / r.len() as f64).sqrt() };
             r.into_iter().map(move |e| e * w)
         })
         .collect())

@@ -156,16 +156,29 @@ pub struct RunRecord {
 /// The scenario of run `index`: everything drawn from (seed, index).
 pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, TwinError> {
     // Sample around the rig as measured: that is the best estimate of the
-    // real plant, and [measured] values lie inside the declared tolerances.
+    // real plant. Identified values (with standard errors) are drawn
+    // jointly from their own uncertainty (model::spread), the rest within
+    // the profile's tolerances.
+    let spread = rig.identified_spread();
     let measured = rig.as_measured()?;
     let rig = &measured;
     let h = rig.hardware.as_ref().ok_or_else(|| TwinError::Input("a campaign needs the rig's hardware profile (rig.toml): tolerances come from there".into()))?;
     let mut rng = Rng::derive(seed, index);
+    let mut identified = BTreeMap::new();
+    if let Some(sp) = &spread {
+        let l = sp.cholesky().map_err(|e| TwinError::Input(format!("rig '{}': {e}", rig.id)))?;
+        for (k, v) in sp.keys.iter().zip(sp.draw(&l, || rng.gaussian())) {
+            identified.insert(k.clone(), v.max(0.0));
+        }
+    }
     let mut overrides = BTreeMap::new();
     // The rig's parameter table says what is sampled, in its order.
     for def in model::params::PARAMS {
         match def.sampling {
             Sampling::Fixed => {}
+            Sampling::Uniform if identified.contains_key(def.key) => {
+                overrides.insert(def.key.to_string(), identified[def.key]);
+            }
             Sampling::Uniform => {
                 let (v, tol) = rig.nominal_and_tol(def.key).ok_or_else(|| TwinError::Input(format!("rig '{}' has no value for {}", rig.id, def.key)))?;
                 // Within value ± tol, never below 0 (friction, inertia).

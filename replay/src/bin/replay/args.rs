@@ -184,6 +184,10 @@ pub struct IdentifyArgs {
     pub out: Option<PathBuf>,
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// A Rerun recording: every log with the prediction before and after
+    /// identification, the builder's model and the errors.
+    #[arg(long)]
+    pub rrd: Option<PathBuf>,
     /// Skip the cross-validation fits.
     #[arg(long)]
     pub no_cross_validation: bool,
@@ -193,4 +197,14 @@ pub struct IdentifyArgs {
     /// Residual scale of the angle, rad.
     #[arg(long, default_value_t = 1e-2)]
     pub sigma_theta: f64,
+    /// How the logs weigh in the fit: equally, or each relative to the
+    /// builder's model's error on it (the rig's baseline.toml).
+    #[arg(long, value_enum, default_value_t = Weigh::Equal)]
+    pub weigh: Weigh,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Weigh {
+    Equal,
+    RelativeToBuilder,
 }

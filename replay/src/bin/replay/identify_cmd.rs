@@ -13,7 +13,7 @@ use replay::run::detached;
 use replay::stream::DEFAULT_FIRST_LINES;
 use serde_json::json;
 
-use crate::args::{IdentifyArgs, PendulumArg};
+use crate::args::{IdentifyArgs, PendulumArg, Weigh};
 use crate::run_cmd::{load_rig, pendulum_choice};
 use crate::{open, write_json};
 
@@ -40,18 +40,28 @@ fn fmt(v: Option<f64>, scale: f64, unit: &str) -> String {
 }
 
 fn print(r: &Identification) {
-    println!("{:<32} {:>14} {:>14} {:>12} {:>8}", "parameter", "start", "identified", "std error", "rel");
+    println!("{:<32} {:>14} {:>14} {:>12} {:>12} {:>8}", "parameter", "start", "identified", "std error", "jackknife", "rel");
     for p in &r.params {
-        println!("{:<32} {:>14.6e} {:>14.6e} {:>12.3e} {:>7.2}%", p.key, p.start, p.value, p.standard_error, 100.0 * p.standard_error / p.value);
+        let jk = p.jackknife_error.map_or("-".to_string(), |j| format!("{j:.3e}"));
+        println!("{:<32} {:>14.6e} {:>14.6e} {:>12.3e} {:>12} {:>7.2}%", p.key, p.start, p.value, p.standard_error, jk, 100.0 * p.uncertainty() / p.value);
     }
     for w in &r.warnings {
         println!("warning: {w}");
     }
-    println!("{:<40} {:>7} {:>12} {:>12} {:>14} {:>14}", "file (rapier plant)", "pieces", "x before", "x after", "θ before", "θ after");
+    println!("{:<40} {:>7} {:>6} {:>12} {:>12} {:>12} {:>14} {:>14} {:>14}", "file (rapier plant)", "pieces", "weight", "x before", "x after", "x builder", "θ before", "θ after", "θ builder");
     for f in &r.files {
+        let b = f.builder.unwrap_or_default();
         println!(
-            "{:<40} {:>7} {:>12} {:>12} {:>14} {:>14}",
-            f.name, f.pieces, fmt(f.before.rmse_x, 1e3, "mm"), fmt(f.after.rmse_x, 1e3, "mm"), fmt(f.before.rmse_theta, 1e3, "mrad"), fmt(f.after.rmse_theta, 1e3, "mrad")
+            "{:<40} {:>7} {:>6.3} {:>12} {:>12} {:>12} {:>14} {:>14} {:>14}",
+            f.name,
+            f.pieces,
+            f.weight,
+            fmt(f.before.rmse_x, 1e3, "mm"),
+            fmt(f.after.rmse_x, 1e3, "mm"),
+            fmt(b.rmse_x, 1e3, "mm"),
+            fmt(f.before.rmse_theta, 1e3, "mrad"),
+            fmt(f.after.rmse_theta, 1e3, "mrad"),
+            fmt(b.rmse_theta, 1e3, "mrad")
         );
     }
     println!("held-in RMSE (analytic plant): x {} θ {}", fmt(r.held_in.x, 1e3, "mm"), fmt(r.held_in.theta, 1e3, "mrad"));
@@ -86,7 +96,7 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
     }
     for p in &r.params {
         values.insert(p.key, toml_edit::Value::from(p.value));
-        errors.insert(p.key, toml_edit::Value::from(p.standard_error));
+        errors.insert(p.key, toml_edit::Value::from(p.uncertainty()));
         // What moves with it (the back-EMF constant with the torque
         // constant), at the value the fit ran with.
         for f in model::params::PARAMS.iter().filter(|d| d.sampling == model::params::Sampling::SameAs(p.key)) {
@@ -95,8 +105,20 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
             }
             if let Some((v, _)) = fitted.nominal_and_tol(f.key) {
                 values.insert(f.key, toml_edit::Value::from(v));
-                errors.insert(f.key, toml_edit::Value::from(p.standard_error * v / p.value));
+                errors.insert(f.key, toml_edit::Value::from(p.uncertainty() * v / p.value));
             }
+        }
+    }
+    // The uncertainty's correlations, each pair once (the campaign draws
+    // the identified values jointly: model::spread).
+    let mut correlations = toml_edit::InlineTable::new();
+    for (a, pa) in r.params.iter().enumerate() {
+        let mut row = toml_edit::InlineTable::new();
+        for (b, pb) in r.params.iter().enumerate().skip(a + 1) {
+            row.insert(pb.key, toml_edit::Value::from(r.uncertainty_correlation[a][b]));
+        }
+        if !row.is_empty() {
+            correlations.insert(pa.key, toml_edit::Value::InlineTable(row));
         }
     }
     let command: Vec<String> = std::env::args().skip(1).collect();
@@ -114,6 +136,7 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
     table["files"] = toml_edit::value(arr);
     table["values"] = toml_edit::value(values);
     table["standard_errors"] = toml_edit::value(errors);
+    table["correlations"] = toml_edit::value(correlations);
     let out = doc.to_string();
     // Refuse to write a profile that would not load (a value outside its
     // tolerance): the whole rig is assembled from the new text first, and
@@ -161,12 +184,17 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
         let choice = pendulum_choice(PendulumArg::Auto, Some(&mf));
         let detached = detached(&trace, choice);
         names.push(source.clone());
-        cases.push(Case { name: log.file_name().map_or(source, |n| n.to_string_lossy().to_string()), trace, cut, detached });
+        cases.push(Case { name: log.file_name().map_or(source, |n| n.to_string_lossy().to_string()), trace, cut, detached, weight: 1.0 });
     }
     let mut opts = IdentifyOptions::new(keys);
     opts.cross_validate = !a.no_cross_validation;
     opts.sigma_x_m = a.sigma_x;
     opts.sigma_theta_rad = a.sigma_theta;
+    opts.builder = match rig_dir.as_deref() {
+        Some(d) => replay::baseline::BuilderModel::of_rig_dir(d)?,
+        None => None,
+    };
+    opts.relative_to_builder = a.weigh == Weigh::RelativeToBuilder;
     let r = identify(&cases, &rig, &opts)?;
     print(&r);
     let base = rig.as_measured().map_err(twin::TwinError::from)?;
@@ -179,6 +207,10 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     }
     if let Some(p) = &a.json {
         write_json(p, &json!({ "rig": rig.id, "logs": names, "identification": r, "lumped": { "profile": before, "identified": after } }))?;
+    }
+    if let Some(p) = &a.rrd {
+        replay::output::write_identify_rrd(p, &cases, &r)?;
+        println!("wrote {}", p.display());
     }
     if let Some(p) = &a.out {
         write_measured(p, &r, &written, &names)?;
