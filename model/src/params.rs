@@ -206,6 +206,10 @@ pub static PARAMS: &[ParamDef] = &[
     profile!("limit_switch.release_hysteresis_m", limit_switch.release_hysteresis_m, NonNegative, Fixed),
     profile!("track.length_m", track.length_m, Positive, Fixed),
     profile!("track.cart_width_m", track.cart_width_m, Positive, Fixed),
+    // Fixed unless identified (a campaign then draws it with the other
+    // identified values): most rigs have none, and their campaigns' draws
+    // stay as they were.
+    profile!("track.bias_force_n", track.bias_force_n, Finite, Fixed),
     profile!("control.period_s", control.period_s, Positive, Fixed),
     profile!("control.latency_s", control.latency_s, NonNegative, Fixed),
     profile!("control.velocity_window_samples", control.velocity_window_samples, Count, Fixed),

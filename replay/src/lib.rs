@@ -27,6 +27,7 @@ pub mod identify;
 pub mod metrics;
 pub mod output;
 pub mod pieces;
+pub mod plot;
 pub mod piecewise;
 pub mod predict;
 pub mod run;

@@ -96,7 +96,38 @@ fn a_log_too_short_for_its_parameters_is_refused() {
 fn fit_sets_name_groups_and_keys_and_refuse_the_rest() {
     use replay::identify::parse_fit;
     assert_eq!(parse_fit("pendulum").unwrap(), vec!["inertia_com_kg_m2", "pivot_damping_n_m_s_rad"]);
-    assert_eq!(parse_fit("cart_coulomb_n,cart").unwrap().len(), 4);
+    // A key and a group that holds it: once, in the order first named.
+    assert_eq!(
+        parse_fit("cart_coulomb_n,cart").unwrap(),
+        vec!["cart_coulomb_n", "motor.torque_constant_n_m_a", "motor.resistance_ohm", "cart_viscous_n_s_m", "track.bias_force_n"]
+    );
     assert!(parse_fit("motor.resistance").unwrap_err().to_string().contains("expected cart, pendulum, all or a parameter key"));
     assert!(parse_fit("pwm.resolution_counts").unwrap_err().to_string().contains("whole-number"));
+}
+
+#[test]
+fn the_plot_is_a_png_of_one_row_per_log_or_a_clear_refusal() {
+    let seed = Rig::seed().as_measured().unwrap();
+    let cases = vec![synthetic(&seed, 40, "d40"), synthetic(&seed, -60, "d-60")];
+    let mut opts = IdentifyOptions::new(vec!["motor.torque_constant_n_m_a"]);
+    opts.cross_validate = false;
+    let r = identify(&cases, &Rig::seed(), &opts).unwrap();
+    let dir = test_support::scratch("identify_plot");
+    let png_path = dir.join("id.png");
+    match replay::plot::write_identify_plot(&png_path, &cases, &r) {
+        Ok(()) => {
+            let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png_path).unwrap()));
+            let reader = decoder.read_info().unwrap();
+            let info = reader.info();
+            // Cart-only logs: two panels (x, its error) per row, a row per log.
+            assert_eq!((info.width, info.height), (2 * 520, 2 * 260));
+        }
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("TrueType font") && e.contains("CARTPOLE_FONT"), "{e}");
+            test_support::required("the_plot_is_a_png...", std::path::PathBuf::from(replay::plot::FONT_CANDIDATES[0]), "a TrueType font for --plot (fonts-dejavu-core)");
+        }
+    }
+    let e = replay::plot::write_identify_plot(&dir.join("id.pdf"), &cases, &r).unwrap_err().to_string();
+    assert!(e.contains("expected a file name ending in .svg or .png"), "{e}");
 }

@@ -50,8 +50,17 @@ fn the_seeds_measured_is_what_its_recorded_command_writes_and_beats_the_fit_on_e
         }
         k += 1;
     }
-    let rrd = dir.join("id.rrd");
+    let (rrd, svg) = (dir.join("id.rrd"), dir.join("id.svg"));
+    let font = replay::plot::check_plot_path(&svg);
+    if let Err(e) = &font {
+        // No font on this machine: the refusal must say what to install.
+        assert!(e.to_string().contains("TrueType font") && e.to_string().contains("CARTPOLE_FONT"), "{e}");
+        test_support::required("the_seeds_measured_is_what...", std::path::PathBuf::from(replay::plot::FONT_CANDIDATES[0]), "a TrueType font for --plot (fonts-dejavu-core)");
+    }
     args.extend(["--json".to_string(), json.display().to_string(), "--rrd".to_string(), rrd.display().to_string()]);
+    if font.is_ok() {
+        args.extend(["--plot".to_string(), svg.display().to_string()]);
+    }
     let out = run(REPLAY, &args.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let written = measured_of(&std::fs::read_to_string(dir.join("rig.toml")).unwrap());
@@ -92,6 +101,17 @@ fn the_seeds_measured_is_what_its_recorded_command_writes_and_beats_the_fit_on_e
             }
             assert!(rows("x/log") >= predicted);
         }
+    }
+    // The static summary: a panel pair per file, titled with its errors.
+    if font.is_ok() {
+        let text = std::fs::read_to_string(&svg).unwrap();
+        for f in files {
+            let name = f["name"].as_str().unwrap();
+            assert!(text.contains(&format!("{name}: x [mm]")), "{name} panel in the SVG");
+            let after = f["after"]["rmse_x"].as_f64().unwrap() * 1e3;
+            assert!(text.contains(&format!("→ {after:.2} (builder")), "{name}: its RMSE after ({after:.2} mm) in a title");
+        }
+        assert_eq!(text.matches("x error [mm]").count(), 6);
     }
     // Every value's uncertainty is the larger of the Jacobian's and the jackknife's.
     for p in id["params"].as_array().unwrap() {

@@ -275,6 +275,12 @@ pub struct LimitSwitch {
 pub struct Track {
     pub length_m: Param,
     pub cart_width_m: Param,
+    /// A constant force on the cart along +x, N, whatever the command: a
+    /// slight tilt of the rails, a cable's pull, a driver's bias. Hand fits
+    /// state it as a command offset (pendule_pi's u0: F = α·(u − u0), so
+    /// this is −α·u0). Default 0.
+    #[serde(default = "Param::zero_assumed")]
+    pub bias_force_n: Param,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]

@@ -33,7 +33,8 @@ pub fn lumped(rig: &Rig) -> Option<Lumped> {
         damping_n_s_m: damping,
         coulomb_n: rig.mechanics.cart_coulomb_n,
         coulomb_counts: rig.mechanics.cart_coulomb_n / per_count,
-        offset_counts: 0.0,
+        // F = α·(u − u0) at standstill: the bias is −α·u0.
+        offset_counts: -h.track.bias_force_n.value / per_count,
         c_m_s2_per_v: a.c_m_s2_per_v,
         d_per_s: a.d_per_s,
     })

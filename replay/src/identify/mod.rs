@@ -85,7 +85,7 @@ pub fn relative_weights(reference: &[f64]) -> Result<Vec<f64>, ReplayError> {
 
 /// The parameter groups `--fit` accepts, besides single keys.
 pub fn group(name: &str) -> Option<Vec<&'static str>> {
-    let cart = ["motor.torque_constant_n_m_a", "motor.resistance_ohm", "cart_coulomb_n", "cart_viscous_n_s_m"];
+    let cart = ["motor.torque_constant_n_m_a", "motor.resistance_ohm", "cart_coulomb_n", "cart_viscous_n_s_m", "track.bias_force_n"];
     let pendulum = ["inertia_com_kg_m2", "pivot_damping_n_m_s_rad"];
     match name {
         "cart" => Some(cart.to_vec()),
@@ -253,18 +253,8 @@ pub(super) fn inner() -> PieceOptions {
 }
 
 /// Fits `keys` on `cases` from `u0`; the optimum and the evaluations used.
-fn fit(cases: Vec<&Case>, base: &Rig, opts: &IdentifyOptions, u0: DVector<f64>) -> Result<(DVector<f64>, usize, String), ReplayError> {
-    let problem = problem::Problem {
-        cases,
-        base,
-        keys: opts.keys.clone(),
-        opts: inner(),
-        sigma: (opts.sigma_x_m, opts.sigma_theta_rad),
-        u: u0.clone(),
-        u0,
-        evaluations: std::cell::Cell::new(0),
-        last_error: Default::default(),
-    };
+fn fit(cases: Vec<&Case>, base: &Rig, opts: &IdentifyOptions, coords: &problem::Coords, u0: DVector<f64>) -> Result<(DVector<f64>, usize, String), ReplayError> {
+    let problem = problem::Problem::new(cases, base, &opts.keys, (opts.sigma_x_m, opts.sigma_theta_rad), coords, u0);
     let patience = (opts.max_evaluations / (opts.keys.len() + 1)).max(1);
     let (problem, report) = LevenbergMarquardt::new().with_ftol(1e-9).with_xtol(1e-9).with_stepbound(1.0).with_patience(patience).minimize(problem);
     let t = &report.termination;
@@ -293,8 +283,10 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let mut start = Vec::new();
     for k in &opts.keys {
         let (v, tol) = rig.nominal_and_tol(k).ok_or_else(|| ReplayError::Input(format!("rig '{}' has no value for {k}", rig.id)))?;
-        // Zero friction or damping: start inside the tolerance instead.
-        let v = if v > 0.0 { v } else if tol > 0.0 { tol / 2.0 } else { 1e-6 };
+        // Zero friction or damping: start inside the tolerance instead (log
+        // space has no 0); a signed value starts where it is.
+        let signed = params::find(k).is_some_and(|d| d.rule == Rule::Finite);
+        let v = if v > 0.0 || signed { v } else if tol > 0.0 { tol / 2.0 } else { 1e-6 };
         start.push(v);
     }
     // The builder's error on every log, for the report and (if asked) the
@@ -332,12 +324,14 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             10 * opts.keys.len()
         )));
     }
-    let u0 = DVector::from_iterator(start.len(), start.iter().map(|v| v.ln()));
+    let coords = problem::Coords::new(&base, &opts.keys, &start);
+    let u0 = coords.coords(&start);
     let mut warnings = Vec::new();
     // Sensitivity at the start: a parameter the predictions do not depend on
     // cannot be identified from these logs (a cart that never moves, no
     // swing for the pendulum).
-    let probe = problem::Problem { cases: all.clone(), base: &base, keys: opts.keys.clone(), opts: inner(), sigma: (opts.sigma_x_m, opts.sigma_theta_rad), u: u0.clone(), u0: u0.clone(), evaluations: std::cell::Cell::new(0), last_error: Default::default() };
+    let sigma = (opts.sigma_x_m, opts.sigma_theta_rad);
+    let probe = problem::Problem::new(all.clone(), &base, &opts.keys, sigma, &coords, u0.clone());
     let j0 = probe.jacobian_at(&u0).ok_or_else(|| ReplayError::Input("the twin could not predict the logs at the profile's values".into()))?;
     let norms: Vec<f64> = (0..opts.keys.len()).map(|k| j0.column(k).norm()).collect();
     let top = norms.iter().cloned().fold(0.0, f64::max);
@@ -354,14 +348,14 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             if dead.len() == 1 { "it" } else { "them" }
         )));
     }
-    let (u, mut evaluations, how) = fit(all.clone(), &base, opts, u0)?;
+    let (u, mut evaluations, how) = fit(all.clone(), &base, opts, &coords, u0)?;
     if how.starts_with("LostPatience") {
         warnings.push(format!("the optimiser stopped at its evaluation limit ({how}): the values may not be the optimum"));
     }
-    let values: Vec<f64> = u.iter().map(|v| v.exp()).collect();
+    let values: Vec<f64> = coords.values(&u);
 
     // Uncertainty at the optimum.
-    let at = problem::Problem { cases: all.clone(), base: &base, keys: opts.keys.clone(), opts: inner(), sigma: (opts.sigma_x_m, opts.sigma_theta_rad), u: u.clone(), u0: u.clone(), evaluations: std::cell::Cell::new(0), last_error: Default::default() };
+    let at = problem::Problem::new(all.clone(), &base, &opts.keys, sigma, &coords, u.clone());
     let j = at.jacobian_at(&u).ok_or_else(|| ReplayError::Input("the twin could not predict the logs at the optimum".into()))?;
     let r = at.eval(&u).ok_or_else(|| ReplayError::Input("the twin could not predict the logs at the optimum".into()))?;
     evaluations += at.evaluations.get() + probe.evaluations.get();
@@ -375,11 +369,16 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let cov = cov * s2;
     let mut params = Vec::new();
     for k in 0..n {
-        params.push(Fitted { key: opts.keys[k], start: start[k], value: values[k], standard_error: values[k] * cov[(k, k)].max(0.0).sqrt(), jackknife_error: None });
+        params.push(Fitted { key: opts.keys[k], start: start[k], value: values[k], standard_error: coords.standard_error(k, values[k], cov[(k, k)]), jackknife_error: None });
     }
     // A parameter the logs barely depend on comes out with any value: say
     // so instead of writing a number.
-    let vague: Vec<String> = params.iter().filter(|p| !(p.standard_error <= MAX_RELATIVE_ERROR * p.value)).map(|p| format!("{} (± {:.0} %)", p.key, 100.0 * p.standard_error / p.value)).collect();
+    let vague: Vec<String> = params
+        .iter()
+        .enumerate()
+        .filter(|(k, p)| !(p.standard_error <= MAX_RELATIVE_ERROR * coords.magnitude(*k, p.value)))
+        .map(|(k, p)| format!("{} (± {:.0} %)", p.key, 100.0 * p.standard_error / coords.magnitude(k, p.value)))
+        .collect();
     if !vague.is_empty() {
         return Err(ReplayError::Input(format!(
             "{} not identifiable from these logs: the predictions hardly depend on {} (a standard error above {:.0} % of the value; logs that excite it are needed)",
@@ -414,9 +413,9 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         let mut acc = Acc::default();
         for k in 0..cases.len() {
             let others: Vec<&Case> = cases.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, c)| c).collect();
-            let (uk, e, _) = fit(others, &base, opts, u.clone())?;
+            let (uk, e, _) = fit(others, &base, opts, &coords, u.clone())?;
             evaluations += e;
-            let vk: Vec<f64> = uk.iter().map(|v| v.exp()).collect();
+            let vk: Vec<f64> = coords.values(&uk);
             let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
             accumulate(&mut acc, &[&cases[k]], &rig_k)?;
             left_out_fits.push(vk);
@@ -429,9 +428,9 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         let mut acc = Acc::default();
         for k in 0..folds.len() {
             let train: Vec<Case> = folds.iter().enumerate().filter(|(i, _)| *i != k).map(|(_, f)| f.clone()).collect();
-            let (uk, e, _) = fit(train.iter().collect(), &base, opts, u.clone())?;
+            let (uk, e, _) = fit(train.iter().collect(), &base, opts, &coords, u.clone())?;
             evaluations += e;
-            let vk: Vec<f64> = uk.iter().map(|v| v.exp()).collect();
+            let vk: Vec<f64> = coords.values(&uk);
             let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
             accumulate(&mut acc, &[&folds[k]], &rig_k)?;
             left_out_fits.push(vk);

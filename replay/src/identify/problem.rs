@@ -2,7 +2,8 @@
 //! twin's predictions of every log (its true state at every logged sample
 //! of every piece, each piece from its logged start) against the logs,
 //! weighted by one scale per channel, as a function of the fitted
-//! parameters in log space (so they stay positive).
+//! parameters in log space (so they stay positive), or, for a signed one
+//! (a bias force), in units of its scale.
 
 use levenberg_marquardt::LeastSquaresProblem;
 use model::Rig;
@@ -13,10 +14,58 @@ use crate::piecewise::{PieceOptions, replay_pieces};
 
 use super::Case;
 
-/// Relative step of the forward differences (in log space).
+/// Step of the forward differences (in the coordinates: relative in log
+/// space).
 pub const FD_STEP: f64 = 1e-3;
 /// Fitted values stay within a factor e^LOG_BOUND (≈ 3e4) of the start.
 pub const LOG_BOUND: f64 = 10.0;
+/// A signed value stays within this many of its scales of the start.
+pub const LINEAR_BOUND: f64 = 1e3;
+
+/// How the optimiser's coordinates map to parameter values: u = ln v for
+/// a parameter that must stay positive, u = v / scale for a signed one.
+#[derive(Debug, Clone)]
+pub struct Coords {
+    /// None: log space; Some(scale): linear.
+    pub linear_scale: Vec<Option<f64>>,
+}
+
+impl Coords {
+    /// For `keys` of `rig` starting at `start`: linear for keys whose rule
+    /// allows any sign, scaled by the larger of |start| and the tolerance.
+    pub fn new(rig: &Rig, keys: &[&'static str], start: &[f64]) -> Coords {
+        let linear_scale = keys
+            .iter()
+            .zip(start)
+            .map(|(k, v)| {
+                let signed = model::params::find(k).is_some_and(|d| d.rule == model::params::Rule::Finite);
+                let tol = rig.nominal_and_tol(k).map_or(0.0, |(_, t)| t);
+                signed.then(|| v.abs().max(tol).max(1e-3))
+            })
+            .collect();
+        Coords { linear_scale }
+    }
+
+    pub fn values(&self, u: &DVector<f64>) -> Vec<f64> {
+        u.iter().zip(&self.linear_scale).map(|(u, s)| s.map_or(u.exp(), |s| u * s)).collect()
+    }
+
+    pub fn coords(&self, values: &[f64]) -> DVector<f64> {
+        DVector::from_iterator(values.len(), values.iter().zip(&self.linear_scale).map(|(v, s)| s.map_or(v.ln(), |s| v / s)))
+    }
+
+    /// The standard error of value `v` from the variance of its coordinate.
+    pub fn standard_error(&self, k: usize, v: f64, var_u: f64) -> f64 {
+        let sd = var_u.max(0.0).sqrt();
+        self.linear_scale[k].map_or(v * sd, |s| s * sd)
+    }
+
+    /// The size a standard error is judged against: the value, or the
+    /// scale of a signed one (which may well be near 0).
+    pub fn magnitude(&self, k: usize, v: f64) -> f64 {
+        self.linear_scale[k].map_or(v, |s| s.max(v.abs()))
+    }
+}
 
 /// The rig with `keys` at `values`; a parameter that is drawn with one of
 /// them in campaigns (the back-EMF constant with the torque constant) moves
@@ -78,9 +127,10 @@ pub struct Problem<'a> {
     pub keys: Vec<&'static str>,
     pub opts: PieceOptions,
     pub sigma: (f64, f64),
-    /// log of the parameters.
+    pub coords: Coords,
+    /// The parameters' coordinates.
     pub u: DVector<f64>,
-    /// log of the start.
+    /// The start's.
     pub u0: DVector<f64>,
     /// Residual evaluations so far (each a full prediction of every case).
     pub evaluations: std::cell::Cell<usize>,
@@ -88,9 +138,24 @@ pub struct Problem<'a> {
     pub last_error: std::cell::RefCell<Option<String>>,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    pub fn new(cases: Vec<&'a Case>, base: &'a Rig, keys: &[&'static str], sigma: (f64, f64), coords: &Coords, u: DVector<f64>) -> Problem<'a> {
+        Problem {
+            cases,
+            base,
+            keys: keys.to_vec(),
+            opts: super::inner(),
+            sigma,
+            coords: coords.clone(),
+            u0: u.clone(),
+            u,
+            evaluations: std::cell::Cell::new(0),
+            last_error: Default::default(),
+        }
+    }
+
     pub fn values(&self, u: &DVector<f64>) -> Vec<f64> {
-        u.iter().map(|v| v.exp()).collect()
+        self.coords.values(u)
     }
 
     pub fn eval(&self, u: &DVector<f64>) -> Option<DVector<f64>> {
@@ -138,7 +203,8 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
         // Bounds: within e^±LOG_BOUND of the start (a trust-region step in
         // log space must not overflow a parameter).
         for k in 0..u.len() {
-            self.u[k] = u[k].clamp(self.u0[k] - LOG_BOUND, self.u0[k] + LOG_BOUND);
+            let b = if self.coords.linear_scale[k].is_some() { LINEAR_BOUND } else { LOG_BOUND };
+            self.u[k] = u[k].clamp(self.u0[k] - b, self.u0[k] + b);
         }
     }
 

@@ -168,17 +168,21 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
     if let Some(sp) = &spread {
         let l = sp.cholesky().map_err(|e| TwinError::Input(format!("rig '{}': {e}", rig.id)))?;
         for (k, v) in sp.keys.iter().zip(sp.draw(&l, || rng.gaussian())) {
-            identified.insert(k.clone(), v.max(0.0));
+            // Never below 0, except what may have either sign (a bias force).
+            let signed = model::params::find(k).is_some_and(|d| d.rule == model::params::Rule::Finite);
+            identified.insert(k.clone(), if signed { v } else { v.max(0.0) });
         }
     }
     let mut overrides = BTreeMap::new();
     // The rig's parameter table says what is sampled, in its order.
     for def in model::params::PARAMS {
         match def.sampling {
-            Sampling::Fixed => {}
-            Sampling::Uniform if identified.contains_key(def.key) => {
+            // Identified values are drawn jointly, also those the profile
+            // holds fixed (a rig's bias force).
+            Sampling::Uniform | Sampling::Fixed if identified.contains_key(def.key) => {
                 overrides.insert(def.key.to_string(), identified[def.key]);
             }
+            Sampling::Fixed => {}
             Sampling::Uniform => {
                 let (v, tol) = rig.nominal_and_tol(def.key).ok_or_else(|| TwinError::Input(format!("rig '{}' has no value for {}", rig.id, def.key)))?;
                 // Within value ± tol, never below 0 (friction, inertia).

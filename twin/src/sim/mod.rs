@@ -303,7 +303,10 @@ impl<'s> Sim<'s> {
         let d = &mut self.data;
         let hand = self.setup.scenario.hand.as_ref().map_or(0.0, |h| hand_torque(h, d.hang_theta, secs(t0), &state));
         d.previous = Some(state);
-        d.plant.step(&PlantInput { cart_force_n: force_n, cart_disturbance_n: push.force_n, pendulum_torque_n_m: hand }, dt);
+        // The rig's constant bias on the cart (rails' tilt, cable) acts like
+        // a disturbance: outside the motor, in both plants alike.
+        let bias = self.setup.rig.hardware.as_ref().map_or(0.0, |h| h.track.bias_force_n.value);
+        d.plant.step(&PlantInput { cart_force_n: force_n, cart_disturbance_n: push.force_n + bias, pendulum_torque_n_m: hand }, dt);
         d.n += 1;
         let after = d.plant.state();
         if let Some(what) = diverged(&after, self.setup.rig.mechanics.travel_half_m) {

@@ -188,6 +188,10 @@ pub struct IdentifyArgs {
     /// identification, the builder's model and the errors.
     #[arg(long)]
     pub rrd: Option<PathBuf>,
+    /// A static summary, SVG or PNG by the extension: per log, logged and
+    /// predicted position and angle and the errors.
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
+    pub plot: Option<PathBuf>,
     /// Skip the cross-validation fits.
     #[arg(long)]
     pub no_cross_validation: bool,

@@ -43,7 +43,7 @@ fn print(r: &Identification) {
     println!("{:<32} {:>14} {:>14} {:>12} {:>12} {:>8}", "parameter", "start", "identified", "std error", "jackknife", "rel");
     for p in &r.params {
         let jk = p.jackknife_error.map_or("-".to_string(), |j| format!("{j:.3e}"));
-        println!("{:<32} {:>14.6e} {:>14.6e} {:>12.3e} {:>12} {:>7.2}%", p.key, p.start, p.value, p.standard_error, jk, 100.0 * p.uncertainty() / p.value);
+        println!("{:<32} {:>14.6e} {:>14.6e} {:>12.3e} {:>12} {:>7.2}%", p.key, p.start, p.value, p.standard_error, jk, 100.0 * p.uncertainty() / p.value.abs());
     }
     for w in &r.warnings {
         println!("warning: {w}");
@@ -156,6 +156,9 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
 
 pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     let keys = parse_fit(&a.fit)?;
+    if let Some(p) = &a.plot {
+        replay::plot::check_plot_path(p)?;
+    }
     if let Some(h) = a.horizon
         && !(h.is_finite() && h > 0.0)
     {
@@ -202,11 +205,15 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     let (before, after) = (lumped(&rig), lumped(&written));
     let cart_fitted = r.params.iter().any(|p| replay::identify::group("cart").is_some_and(|g| g.contains(&p.key)));
     if let (true, Some(b), Some(f)) = (cart_fitted, &before, &after) {
-        println!("lumped cart (profile → identified): force per count at standstill {:.5} → {:.5} N, per volt {:.4} → {:.4} N; damping {:.3} → {:.3} N·s/m; Coulomb {:.4} → {:.4} N ({:.2} → {:.2} counts); ẍ = c·V + d·ẋ: c {:.4} → {:.4}, d {:.3} → {:.3}",
-            b.force_per_count_n, f.force_per_count_n, b.force_per_volt_n, f.force_per_volt_n, b.damping_n_s_m, f.damping_n_s_m, b.coulomb_n, f.coulomb_n, b.coulomb_counts, f.coulomb_counts, b.c_m_s2_per_v, f.c_m_s2_per_v, b.d_per_s, f.d_per_s);
+        println!("lumped cart (profile → identified): force per count at standstill {:.5} → {:.5} N, per volt {:.4} → {:.4} N; damping {:.3} → {:.3} N·s/m; Coulomb {:.4} → {:.4} N ({:.2} → {:.2} counts); offset u0 {:.3} → {:.3} counts; ẍ = c·V + d·ẋ: c {:.4} → {:.4}, d {:.3} → {:.3}",
+            b.force_per_count_n, f.force_per_count_n, b.force_per_volt_n, f.force_per_volt_n, b.damping_n_s_m, f.damping_n_s_m, b.coulomb_n, f.coulomb_n, b.coulomb_counts, f.coulomb_counts, b.offset_counts, f.offset_counts, b.c_m_s2_per_v, f.c_m_s2_per_v, b.d_per_s, f.d_per_s);
     }
     if let Some(p) = &a.json {
         write_json(p, &json!({ "rig": rig.id, "logs": names, "identification": r, "lumped": { "profile": before, "identified": after } }))?;
+    }
+    if let Some(p) = &a.plot {
+        replay::plot::write_identify_plot(p, &cases, &r)?;
+        println!("wrote {}", p.display());
     }
     if let Some(p) = &a.rrd {
         replay::output::write_identify_rrd(p, &cases, &r)?;
