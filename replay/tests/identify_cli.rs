@@ -33,7 +33,9 @@ fn the_seeds_measured_is_what_its_recorded_command_writes_and_beats_the_fit_on_e
     let Some(_shared) = shared_or_skip("the_seeds_measured_is_what_its_recorded_command_writes_and_beats_the_fit_on_every_file") else { return };
     let committed = std::fs::read_to_string(repo_root().join("model/rigs/seed/rig.toml")).unwrap();
     let m = measured_of(&committed);
-    let command = m["command"].as_str().expect("the seed's [measured] records its command");
+    let ids = m["identified"].as_array().expect("the seed's [measured] records where its values came from");
+    assert_eq!(ids.len(), 1, "one identification wrote all of the seed's values");
+    let command = ids[0]["command"].as_str().expect("and its command");
     let dir = seed_copy("identify_cli_reproduce");
     let (dir_s, out_s, json) = (dir.display().to_string(), dir.join("rig.toml").display().to_string(), dir.join("id.json"));
     // The recorded command, run from the repository root, into the copy.
@@ -72,7 +74,10 @@ fn the_seeds_measured_is_what_its_recorded_command_writes_and_beats_the_fit_on_e
             assert!(((v - c) / c).abs() < 1e-6, "{table}.{key}: the command writes {v}, rig.toml has {c}");
         }
     }
-    assert_eq!(written["files"].as_array().unwrap().len(), 6);
+    assert_eq!(written["identified"][0]["files"].as_array().unwrap().len(), 6);
+    let again = written["identified"][0]["command"].as_str().unwrap();
+    assert!(again.starts_with("replay identify") && again.contains("--weigh relative-to-builder"), "{again}");
+    assert!(!again.contains("--json") && !again.contains("--rrd") && !again.contains("--plot"), "output options are not part of the recipe: {again}");
     // The twin (rapier plant) with these values beats the builder's fit on
     // every one of the six files, and the report gives the cross-validated RMSE.
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -151,8 +156,22 @@ fn identified_values_land_in_measured_and_a_failed_identification_leaves_the_fil
         assert_eq!(m["values"][key].as_float(), earlier["values"][key].as_float(), "{key}");
         assert_eq!(m["standard_errors"][key].as_float(), earlier["standard_errors"][key].as_float(), "{key}");
     }
-    assert_eq!(m["files"].as_array().unwrap().len(), 6);
-    assert!(m["command"].as_str().unwrap().starts_with("replay identify"));
+    // Two identifications now: the earlier one keeps the keys it still
+    // holds, the new one names its own (the back-EMF constant with it).
+    let ids = m["identified"].as_array().unwrap();
+    assert_eq!(ids.len(), 2);
+    let keys = |i: usize| {
+        let mut k = ids[i]["keys"].as_array().unwrap().iter().map(|k| k.as_str().unwrap().to_string()).collect::<Vec<_>>();
+        k.sort();
+        k
+    };
+    assert_eq!(keys(0), vec!["cart_coulomb_n", "motor.resistance_ohm"]);
+    assert_eq!(keys(1), vec!["motor.back_emf_v_s_rad", "motor.torque_constant_n_m_a"]);
+    assert_eq!(ids[1]["files"].as_array().unwrap().len(), 6);
+    assert!(ids[1]["command"].as_str().unwrap().starts_with("replay identify") && ids[1]["command"].as_str().unwrap().contains("--no-cross-validation"));
+    // The correlation of the two values kept stays; pairs with a refitted key go.
+    assert!(m["correlations"]["motor.resistance_ohm"]["cart_coulomb_n"].as_float().is_some(), "{:?}", m["correlations"]);
+    assert!(m["correlations"].get("motor.torque_constant_n_m_a").is_none());
     // The rig still loads and runs.
     let twin = run(env!("CARGO_BIN_EXE_replay"), &["run", &logs[1], "--mapping", &dir.join("logs/l40.toml").display().to_string(), "-q"]);
     assert_eq!(twin.status.code(), Some(0), "{}", String::from_utf8_lossy(&twin.stderr));

@@ -360,11 +360,21 @@ pub struct Measured {
     /// (each pair once; the campaign draws correlated values jointly).
     #[serde(default)]
     pub correlations: std::collections::BTreeMap<String, std::collections::BTreeMap<String, Spanned<f64>>>,
-    /// The logs the values were identified from.
+    /// Where each identified value came from: one entry per `replay
+    /// identify` run whose values are still here.
     #[serde(default)]
+    pub identified: Vec<Provenance>,
+}
+
+/// One identification's part of `[measured]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The keys it wrote that `values` still holds.
+    pub keys: Vec<String>,
+    /// The logs.
     pub files: Vec<String>,
-    /// The command that produced them.
-    #[serde(default)]
-    pub command: Option<String>,
+    /// The command, re-runnable from the repository root.
+    pub command: String,
 }
 

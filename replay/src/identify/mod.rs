@@ -269,13 +269,30 @@ fn fit(cases: Vec<&Case>, base: &Rig, opts: &IdentifyOptions, coords: &problem::
     }
 }
 
+/// The rig the fit varies: as measured, except that the fitted keys and
+/// what moves with them (the back-EMF constant with the torque constant)
+/// are as written, so a result does not depend on what an earlier
+/// identification left in `[measured]`.
+pub fn base_for(rig: &Rig, keys: &[&'static str]) -> Result<Rig, ReplayError> {
+    let follows = |k: &str| params::PARAMS.iter().any(|d| d.key == k && matches!(d.sampling, params::Sampling::SameAs(l) if keys.contains(&l)));
+    let mut base = rig.clone();
+    let kept: Vec<(String, f64)> = rig.measured_values().map_or(Vec::new(), |(_, v)| v.into_iter().filter(|(k, _)| !keys.contains(k) && !follows(k)).map(|(k, v)| (k.to_string(), v)).collect());
+    if let Some(h) = base.hardware.as_mut() {
+        h.measured = None;
+    }
+    for (k, v) in kept {
+        base = base.overridden(&k, v).map_err(twin::TwinError::from)?;
+    }
+    Ok(base)
+}
+
 /// Identifies `opts.keys` of `rig` (as measured) from `cases`.
 pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Identification, ReplayError> {
     let t0 = Instant::now();
     if cases.is_empty() {
         return Err(ReplayError::Input("identify: expected at least one log".into()));
     }
-    let base = rig.as_measured().map_err(twin::TwinError::from)?;
+    let base = base_for(rig, &opts.keys)?;
     if rig.hardware.is_none() {
         return Err(ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml)", rig.id)));
     }

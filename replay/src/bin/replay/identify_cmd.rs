@@ -109,9 +109,44 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
             }
         }
     }
+    // The command that reproduces the values: output-only options (where
+    // the report, recording and plot went) are left out.
+    let mut command: Vec<String> = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        if ["--json", "--rrd", "--plot"].contains(&a.as_str()) {
+            args.next();
+        } else if !(a.starts_with("--json=") || a.starts_with("--rrd=") || a.starts_with("--plot=")) {
+            command.push(a);
+        }
+    }
+    // Edited in place, so the comments around the table stay.
+    if !doc.contains_table("measured") {
+        doc["measured"] = toml_edit::Item::Table(toml_edit::Table::new());
+    }
+    let table = doc["measured"].as_table_mut().ok_or_else(|| ReplayError::Input(format!("{}: measured is not a table", path.display())))?;
+    table["source"] = toml_edit::value(format!("replay identify, output error through the twin's plant; uncertainty: the larger of the Jacobian's and the jackknife's ({})", r.cross_validation));
+    // What this identification wrote: the fitted keys and their followers.
+    let fitted_now: Vec<String> = values
+        .iter()
+        .map(|(k, _)| k.to_string())
+        .filter(|k| r.params.iter().any(|p| p.key == k) || model::params::PARAMS.iter().any(|d| d.key == k && matches!(d.sampling, model::params::Sampling::SameAs(l) if r.params.iter().any(|p| p.key == l))))
+        .collect();
+    let now = |k: &str| fitted_now.iter().any(|f| f == k);
     // The uncertainty's correlations, each pair once (the campaign draws
-    // the identified values jointly: model::spread).
+    // the identified values jointly: model::spread); an earlier
+    // identification's pairs stay for the keys it still holds.
     let mut correlations = toml_edit::InlineTable::new();
+    if let Some(old) = table.get("correlations").and_then(|v| v.as_inline_table()) {
+        for (a, row) in old.iter().filter(|(a, _)| !now(a)) {
+            if let Some(row) = row.as_inline_table() {
+                let kept: toml_edit::InlineTable = row.iter().filter(|(b, _)| !now(b)).map(|(b, v)| (b, v.clone())).collect();
+                if !kept.is_empty() {
+                    correlations.insert(a, toml_edit::Value::InlineTable(kept));
+                }
+            }
+        }
+    }
     for (a, pa) in r.params.iter().enumerate() {
         let mut row = toml_edit::InlineTable::new();
         for (b, pb) in r.params.iter().enumerate().skip(a + 1) {
@@ -121,19 +156,27 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
             correlations.insert(pa.key, toml_edit::Value::InlineTable(row));
         }
     }
-    let command: Vec<String> = std::env::args().skip(1).collect();
-    // Edited in place, so the comments around the table stay.
-    if !doc.contains_table("measured") {
-        doc["measured"] = toml_edit::Item::Table(toml_edit::Table::new());
+    // Provenance: earlier identifications keep the keys not fitted now.
+    let mut provenance = toml_edit::Array::new();
+    if let Some(old) = table.get("identified").and_then(|v| v.as_array()) {
+        for entry in old.iter().filter_map(|e| e.as_inline_table()) {
+            let keys: Vec<String> = entry.get("keys").and_then(|k| k.as_array()).map_or(Vec::new(), |a| a.iter().filter_map(|k| k.as_str()).filter(|k| !now(k)).map(str::to_string).collect());
+            if !keys.is_empty() {
+                let mut e = entry.clone();
+                e.insert("keys", toml_edit::Value::Array(keys.iter().map(String::as_str).collect()));
+                provenance.push(toml_edit::Value::InlineTable(e));
+            }
+        }
     }
-    let table = doc["measured"].as_table_mut().ok_or_else(|| ReplayError::Input(format!("{}: measured is not a table", path.display())))?;
-    table["source"] = toml_edit::value(format!("replay identify, output error through the twin's plant ({}; cross-validation: {})", r.optimiser, r.cross_validation));
-    table["command"] = toml_edit::value(format!("replay {}", command.join(" ")));
-    let mut arr = toml_edit::Array::new();
-    for f in files {
-        arr.push(f.as_str());
+    let mut entry = toml_edit::InlineTable::new();
+    entry.insert("keys", toml_edit::Value::Array(fitted_now.iter().map(String::as_str).collect()));
+    entry.insert("files", toml_edit::Value::Array(files.iter().map(String::as_str).collect()));
+    entry.insert("command", toml_edit::Value::from(format!("replay {}", command.join(" "))));
+    provenance.push(toml_edit::Value::InlineTable(entry));
+    for stale in ["command", "files"] {
+        table.remove(stale);
     }
-    table["files"] = toml_edit::value(arr);
+    table["identified"] = toml_edit::value(provenance);
     table["values"] = toml_edit::value(values);
     table["standard_errors"] = toml_edit::value(errors);
     table["correlations"] = toml_edit::value(correlations);
@@ -200,7 +243,7 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     opts.relative_to_builder = a.weigh == Weigh::RelativeToBuilder;
     let r = identify(&cases, &rig, &opts)?;
     print(&r);
-    let base = rig.as_measured().map_err(twin::TwinError::from)?;
+    let base = replay::identify::base_for(&rig, &r.params.iter().map(|p| p.key).collect::<Vec<_>>())?;
     let written = rig_with(&base, &r.params.iter().map(|p| p.key).collect::<Vec<_>>(), &r.params.iter().map(|p| p.value).collect::<Vec<_>>()).map_err(ReplayError::Input)?;
     let (before, after) = (lumped(&rig), lumped(&written));
     let cart_fitted = r.params.iter().any(|p| replay::identify::group("cart").is_some_and(|g| g.contains(&p.key)));
