@@ -32,6 +32,12 @@ pub enum Rule {
 }
 
 impl Rule {
+    /// A value that may be negative (a bias force): optimisers and
+    /// samplers must not keep it positive.
+    pub fn signed(self) -> bool {
+        self == Rule::Finite
+    }
+
     /// `None` when `v` obeys the rule, else what was expected.
     pub fn expected(self, v: f64) -> Option<&'static str> {
         let whole = v.fract() == 0.0;
@@ -101,6 +107,13 @@ impl std::fmt::Debug for ParamDef {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ParamDef").field("key", &self.key).field("rule", &self.rule).field("sampling", &self.sampling).finish()
     }
+}
+
+/// The keys drawn with one of `keys` (`Sampling::SameAs`) that are not in
+/// `keys` themselves: what moves with a fitted or overridden value (the
+/// back-EMF constant with the torque constant).
+pub fn followers_of(keys: &[&str]) -> Vec<&'static str> {
+    PARAMS.iter().filter(|d| matches!(d.sampling, Sampling::SameAs(l) if keys.contains(&l)) && !keys.contains(&d.key)).map(|d| d.key).collect()
 }
 
 impl ParamDef {

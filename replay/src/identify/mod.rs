@@ -274,9 +274,10 @@ fn fit(cases: Vec<&Case>, base: &Rig, opts: &IdentifyOptions, coords: &problem::
 /// are as written, so a result does not depend on what an earlier
 /// identification left in `[measured]`.
 pub fn base_for(rig: &Rig, keys: &[&'static str]) -> Result<Rig, ReplayError> {
-    let follows = |k: &str| params::PARAMS.iter().any(|d| d.key == k && matches!(d.sampling, params::Sampling::SameAs(l) if keys.contains(&l)));
+    let followers = params::followers_of(keys);
     let mut base = rig.clone();
-    let kept: Vec<(String, f64)> = rig.measured_values().map_or(Vec::new(), |(_, v)| v.into_iter().filter(|(k, _)| !keys.contains(k) && !follows(k)).map(|(k, v)| (k.to_string(), v)).collect());
+    let kept: Vec<(String, f64)> =
+        rig.measured_values().map_or(Vec::new(), |(_, v)| v.into_iter().filter(|(k, _)| !keys.contains(k) && !followers.contains(k)).map(|(k, v)| (k.to_string(), v)).collect());
     if let Some(h) = base.hardware.as_mut() {
         h.measured = None;
     }
@@ -302,7 +303,7 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         let (v, tol) = rig.nominal_and_tol(k).ok_or_else(|| ReplayError::Input(format!("rig '{}' has no value for {k}", rig.id)))?;
         // Zero friction or damping: start inside the tolerance instead (log
         // space has no 0); a signed value starts where it is.
-        let signed = params::find(k).is_some_and(|d| d.rule == Rule::Finite);
+        let signed = params::find(k).is_some_and(|d| d.rule.signed());
         let v = if v > 0.0 || signed { v } else if tol > 0.0 { tol / 2.0 } else { 1e-6 };
         start.push(v);
     }

@@ -7,7 +7,6 @@
 
 use levenberg_marquardt::LeastSquaresProblem;
 use model::Rig;
-use model::params::{PARAMS, Sampling};
 use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
 
 use crate::piecewise::{PieceOptions, replay_pieces};
@@ -38,7 +37,7 @@ impl Coords {
             .iter()
             .zip(start)
             .map(|(k, v)| {
-                let signed = model::params::find(k).is_some_and(|d| d.rule == model::params::Rule::Finite);
+                let signed = model::params::find(k).is_some_and(|d| d.rule.signed());
                 let tol = rig.nominal_and_tol(k).map_or(0.0, |(_, t)| t);
                 signed.then(|| v.abs().max(tol).max(1e-3))
             })
@@ -75,11 +74,11 @@ pub fn rig_with(base: &Rig, keys: &[&'static str], values: &[f64]) -> Result<Rig
     for (k, v) in keys.iter().zip(values) {
         let (nominal, _) = base.nominal_and_tol(k).ok_or_else(|| format!("rig '{}' has no value for {k}", base.id))?;
         rig = rig.overridden(k, *v).map_err(|e| e.to_string())?;
-        for follower in PARAMS.iter().filter(|d| d.sampling == Sampling::SameAs(k) && !keys.contains(&d.key)) {
-            if let Some((f, _)) = base.nominal_and_tol(follower.key)
+        for follower in model::params::followers_of(&[k]).into_iter().filter(|f| !keys.contains(f)) {
+            if let Some((f, _)) = base.nominal_and_tol(follower)
                 && nominal != 0.0
             {
-                rig = rig.overridden(follower.key, f * (v / nominal)).map_err(|e| e.to_string())?;
+                rig = rig.overridden(follower, f * (v / nominal)).map_err(|e| e.to_string())?;
             }
         }
     }

@@ -169,7 +169,7 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
         let l = sp.cholesky().map_err(|e| TwinError::Input(format!("rig '{}': {e}", rig.id)))?;
         for (k, v) in sp.keys.iter().zip(sp.draw(&l, || rng.gaussian())) {
             // Never below 0, except what may have either sign (a bias force).
-            let signed = model::params::find(k).is_some_and(|d| d.rule == model::params::Rule::Finite);
+            let signed = model::params::find(k).is_some_and(|d| d.rule.signed());
             identified.insert(k.clone(), if signed { v } else { v.max(0.0) });
         }
     }

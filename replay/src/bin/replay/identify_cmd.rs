@@ -99,13 +99,13 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
         errors.insert(p.key, toml_edit::Value::from(p.uncertainty()));
         // What moves with it (the back-EMF constant with the torque
         // constant), at the value the fit ran with.
-        for f in model::params::PARAMS.iter().filter(|d| d.sampling == model::params::Sampling::SameAs(p.key)) {
-            if r.params.iter().any(|q| q.key == f.key) {
+        for f in model::params::followers_of(&[p.key]) {
+            if r.params.iter().any(|q| q.key == f) {
                 continue;
             }
-            if let Some((v, _)) = fitted.nominal_and_tol(f.key) {
-                values.insert(f.key, toml_edit::Value::from(v));
-                errors.insert(f.key, toml_edit::Value::from(p.uncertainty() * v / p.value));
+            if let Some((v, _)) = fitted.nominal_and_tol(f) {
+                values.insert(f, toml_edit::Value::from(v));
+                errors.insert(f, toml_edit::Value::from(p.uncertainty() * v / p.value));
             }
         }
     }
@@ -127,11 +127,9 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
     let table = doc["measured"].as_table_mut().ok_or_else(|| ReplayError::Input(format!("{}: measured is not a table", path.display())))?;
     table["source"] = toml_edit::value(format!("replay identify, output error through the twin's plant; uncertainty: the larger of the Jacobian's and the jackknife's ({})", r.cross_validation));
     // What this identification wrote: the fitted keys and their followers.
-    let fitted_now: Vec<String> = values
-        .iter()
-        .map(|(k, _)| k.to_string())
-        .filter(|k| r.params.iter().any(|p| p.key == k) || model::params::PARAMS.iter().any(|d| d.key == k && matches!(d.sampling, model::params::Sampling::SameAs(l) if r.params.iter().any(|p| p.key == l))))
-        .collect();
+    let keys: Vec<&str> = r.params.iter().map(|p| p.key).collect();
+    let followers = model::params::followers_of(&keys);
+    let fitted_now: Vec<String> = values.iter().map(|(k, _)| k.to_string()).filter(|k| keys.contains(&k.as_str()) || followers.contains(&k.as_str())).collect();
     let now = |k: &str| fitted_now.iter().any(|f| f == k);
     // The uncertainty's correlations, each pair once (the campaign draws
     // the identified values jointly: model::spread); an earlier
