@@ -218,7 +218,7 @@ fn identify_rrd(path: &Path, cases: &[crate::identify::Case], r: &crate::identif
             send("error/x_before", &b.x_true, Some(&a.x_logged))?;
             send("error/x_after", &a.x_true, Some(&a.x_logged))?;
             if has_builder {
-                send("x/builder", &a.x_builder, None)?;
+                send("x/builder", &b.x_builder, None)?;
             }
         }
         if let Some(th) = &t.theta_rad {
@@ -228,7 +228,7 @@ fn identify_rrd(path: &Path, cases: &[crate::identify::Case], r: &crate::identif
             send("error/theta_before", &b.theta_true, Some(th))?;
             send("error/theta_after", &a.theta_true, Some(th))?;
             if has_builder {
-                send("theta/builder", &a.theta_builder, None)?;
+                send("theta/builder", &b.theta_builder, None)?;
             }
         }
         for (name, color) in [("log", [30, 30, 30]), ("before", [150, 150, 150]), ("after", [220, 90, 20]), ("builder", [40, 110, 220])] {

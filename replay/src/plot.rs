@@ -139,24 +139,24 @@ fn panels_of(c: &Case, f: &FileFit) -> Vec<(String, Curves)> {
     if c.trace.x_recorded {
         let mut curves: Curves = vec![("log", LOG, runs(t, |i| a.x_logged[i], 1e3)), ("before", BEFORE, runs(t, |i| b.x_true[i], 1e3)), ("after", AFTER, runs(t, |i| a.x_true[i], 1e3))];
         if f.builder.is_some() {
-            curves.push(("builder", BUILDER, runs(t, |i| a.x_builder[i], 1e3)));
+            curves.push(("builder", BUILDER, runs(t, |i| b.x_builder[i], 1e3)));
         }
         out.push((format!("{}: x [mm]", f.name), curves));
         let mut errors: Curves = vec![("before", BEFORE, runs(t, |i| b.x_true[i] - a.x_logged[i], 1e3)), ("after", AFTER, runs(t, |i| a.x_true[i] - a.x_logged[i], 1e3))];
         if f.builder.is_some() {
-            errors.push(("builder", BUILDER, runs(t, |i| a.x_builder[i] - a.x_logged[i], 1e3)));
+            errors.push(("builder", BUILDER, runs(t, |i| b.x_builder[i] - a.x_logged[i], 1e3)));
         }
         out.push((format!("x error [mm]: RMSE {} → {} (builder {})", mm(f.before.rmse_x), mm(f.after.rmse_x), mm(f.builder.and_then(|s| s.rmse_x))), errors));
     }
     if let Some(th) = &c.trace.theta_rad {
         let mut curves: Curves = vec![("log", LOG, runs(t, |i| th[i], 1e3)), ("before", BEFORE, runs(t, |i| b.theta_true[i], 1e3)), ("after", AFTER, runs(t, |i| a.theta_true[i], 1e3))];
         if f.builder.is_some() {
-            curves.push(("builder", BUILDER, runs(t, |i| a.theta_builder[i], 1e3)));
+            curves.push(("builder", BUILDER, runs(t, |i| b.theta_builder[i], 1e3)));
         }
         out.push((format!("{}: θ [mrad]", f.name), curves));
         let mut errors: Curves = vec![("before", BEFORE, runs(t, |i| b.theta_true[i] - th[i], 1e3)), ("after", AFTER, runs(t, |i| a.theta_true[i] - th[i], 1e3))];
         if f.builder.is_some() {
-            errors.push(("builder", BUILDER, runs(t, |i| a.theta_builder[i] - th[i], 1e3)));
+            errors.push(("builder", BUILDER, runs(t, |i| b.theta_builder[i] - th[i], 1e3)));
         }
         out.push((format!("θ error [mrad]: RMSE {} → {} (builder {})", mm(f.before.rmse_theta), mm(f.after.rmse_theta), mm(f.builder.and_then(|s| s.rmse_theta))), errors));
     }

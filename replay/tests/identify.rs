@@ -101,7 +101,7 @@ fn fit_sets_name_groups_and_keys_and_refuse_the_rest() {
         parse_fit("cart_coulomb_n,cart").unwrap(),
         vec!["cart_coulomb_n", "motor.torque_constant_n_m_a", "motor.resistance_ohm", "cart_viscous_n_s_m", "track.bias_force_n"]
     );
-    assert!(parse_fit("motor.resistance").unwrap_err().to_string().contains("expected cart, pendulum, all or a parameter key"));
+    assert!(parse_fit("motor.resistance").unwrap_err().to_string().contains("expected cart, pendulum, all, latency or a parameter key"));
     assert!(parse_fit("pwm.resolution_counts").unwrap_err().to_string().contains("whole-number"));
 }
 
@@ -130,4 +130,31 @@ fn the_plot_is_a_png_of_one_row_per_log_or_a_clear_refusal() {
     }
     let e = replay::plot::write_identify_plot(&dir.join("id.pdf"), &cases, &r).unwrap_err().to_string();
     assert!(e.contains("expected a file name ending in .svg or .png"), "{e}");
+}
+
+#[test]
+fn a_known_command_latency_is_found_again_and_not_written_as_a_rig_value() {
+    let seed = Rig::seed().as_measured().unwrap();
+    // Logs the twin wrote with its commands taking effect 6 ms after their stamps.
+    let delayed = |duty: i16, name: &str| {
+        let mut c = synthetic(&seed, duty, name);
+        let opts = PieceOptions { detached: true, engine: Engine::Analytic, latency_s: Some(0.006) };
+        c.trace.x_m = replay_pieces(&c.trace, &seed, Cut::Segments { on_command: false }, None, opts).unwrap().series.x_true;
+        c
+    };
+    let cases = vec![delayed(40, "d40"), delayed(-60, "d-60")];
+    let fit = replay::identify::parse_fit("motor.torque_constant_n_m_a,latency").unwrap();
+    assert_eq!(fit, vec!["motor.torque_constant_n_m_a", replay::identify::LATENCY_KEY]);
+    let mut opts = IdentifyOptions::new(fit);
+    opts.cross_validate = false;
+    let r = identify(&cases, &Rig::seed(), &opts).unwrap();
+    let lat = r.params.iter().find(|p| p.key == replay::identify::LATENCY_KEY).unwrap();
+    assert!((lat.value / 0.006 - 1.0).abs() < 0.02, "latency {} s, truth 0.006 s", lat.value);
+    let (kt0, _) = seed.nominal_and_tol("motor.torque_constant_n_m_a").unwrap();
+    let kt = r.params.iter().find(|p| p.key == "motor.torque_constant_n_m_a").unwrap().value;
+    assert!((kt / kt0 - 1.0).abs() < 0.002, "torque constant {kt} against {kt0}");
+    // The latency is the logs', not the rig's.
+    let rig = rig_with(&seed, &[replay::identify::LATENCY_KEY], &[0.006]).unwrap();
+    assert_eq!(rig.fingerprint(), seed.fingerprint());
+    assert_eq!(replay::identify::latency_in(&[replay::identify::LATENCY_KEY], &[0.006]), Some(0.006));
 }

@@ -7,9 +7,10 @@ use crate::error::ReplayError;
 use crate::piecewise::{Acc, Cut, PieceOptions, replay_pieces};
 
 /// Adds the analytic plant's errors on `cases` (true state against the log).
-pub(super) fn accumulate(acc: &mut Acc, cases: &[&Case], rig: &Rig) -> Result<(), ReplayError> {
+/// `latency_s`: the fitted command latency, if it was fitted.
+pub(super) fn accumulate(acc: &mut Acc, cases: &[&Case], rig: &Rig, latency_s: Option<f64>) -> Result<(), ReplayError> {
     for c in cases {
-        let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, ..inner() })?;
+        let r = replay_pieces(&c.trace, rig, c.cut, None, PieceOptions { detached: c.detached, latency_s, ..inner() })?;
         let s = &r.series;
         for i in 0..c.trace.len() {
             if !s.x_true[i].is_finite() {

@@ -38,7 +38,7 @@ use crate::piecewise::{Acc, Cut, PieceOptions, Score, Series, replay_pieces};
 use crate::trace::Trace;
 
 pub use lumped::{Lumped, lumped};
-pub use problem::{residuals_of, rig_with};
+pub use problem::{LATENCY_KEY, latency_in, residuals_of, rig_with};
 
 use folds::{accumulate, finish, split_folds};
 
@@ -101,9 +101,10 @@ pub fn parse_fit(list: &str) -> Result<Vec<&'static str>, ReplayError> {
     for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let add: Vec<&'static str> = match group(item) {
             Some(g) => g,
+            None if item == "latency" || item == LATENCY_KEY => vec![LATENCY_KEY],
             None => {
                 let def = params::find(item).ok_or_else(|| {
-                    ReplayError::Input(format!("--fit {item}: expected cart, pendulum, all or a parameter key ({})", params::known_keys()))
+                    ReplayError::Input(format!("--fit {item}: expected cart, pendulum, all, latency or a parameter key ({})", params::known_keys()))
                 })?;
                 if matches!(def.rule, Rule::Count | Rule::WholeNonNegative) {
                     return Err(ReplayError::Input(format!("--fit {item}: a whole-number setting cannot be fitted")));
@@ -205,8 +206,8 @@ pub struct FileFit {
     pub builder: Option<Score>,
     /// The weight the log had in the fit.
     pub weight: f64,
-    /// The rapier plant's predictions before and after (with the builder's
-    /// model's in `after`), for recordings.
+    /// The rapier plant's predictions before and after (the builder's
+    /// model's in `before`), for recordings.
     #[serde(skip)]
     pub series_before: Series,
     #[serde(skip)]
@@ -300,6 +301,12 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     // Start from the profile as written (not a previous identification).
     let mut start = Vec::new();
     for k in &opts.keys {
+        if *k == LATENCY_KEY {
+            // From the mappings' value (log space has no 0: 1 ms at least).
+            let mean = cases.iter().map(|c| c.trace.latency_s).sum::<f64>() / cases.len() as f64;
+            start.push(mean.max(1e-3));
+            continue;
+        }
         let (v, tol) = rig.nominal_and_tol(k).ok_or_else(|| ReplayError::Input(format!("rig '{}' has no value for {k}", rig.id)))?;
         // Zero friction or damping: start inside the tolerance instead (log
         // space has no 0); a signed value starts where it is.
@@ -333,7 +340,8 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let all: Vec<&Case> = cases.iter().collect();
     let scored: usize = {
         let rig0 = rig_with(&base, &opts.keys, &start).map_err(ReplayError::Input)?;
-        residuals_of(&all, &rig0, inner(), (opts.sigma_x_m, opts.sigma_theta_rad)).map_err(ReplayError::Input)?.len()
+        let o = PieceOptions { latency_s: latency_in(&opts.keys, &start), ..inner() };
+        residuals_of(&all, &rig0, o, (opts.sigma_x_m, opts.sigma_theta_rad)).map_err(ReplayError::Input)?.len()
     };
     if scored < 10 * opts.keys.len() {
         return Err(ReplayError::Input(format!(
@@ -419,8 +427,9 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
         }
     }
     let fitted = rig_with(&base, &opts.keys, &values).map_err(ReplayError::Input)?;
+    let latency = latency_in(&opts.keys, &values);
     let mut acc = Acc::default();
-    accumulate(&mut acc, &all, &fitted)?;
+    accumulate(&mut acc, &all, &fitted, latency)?;
     let held_in = finish(acc);
 
     // Cross-validation.
@@ -435,7 +444,7 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             evaluations += e;
             let vk: Vec<f64> = coords.values(&uk);
             let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
-            accumulate(&mut acc, &[&cases[k]], &rig_k)?;
+            accumulate(&mut acc, &[&cases[k]], &rig_k, latency_in(&opts.keys, &vk))?;
             left_out_fits.push(vk);
         }
         (Some(finish(acc)), format!("leave one file out ({} fits)", cases.len()))
@@ -450,7 +459,7 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
             evaluations += e;
             let vk: Vec<f64> = coords.values(&uk);
             let rig_k = rig_with(&base, &opts.keys, &vk).map_err(ReplayError::Input)?;
-            accumulate(&mut acc, &[&folds[k]], &rig_k)?;
+            accumulate(&mut acc, &[&folds[k]], &rig_k, latency_in(&opts.keys, &vk))?;
             left_out_fits.push(vk);
         }
         (Some(finish(acc)), format!("{} interleaved folds of the pieces", folds.len()))
@@ -471,8 +480,11 @@ pub fn identify(cases: &[Case], rig: &Rig, opts: &IdentifyOptions) -> Result<Ide
     let mut files = Vec::new();
     for c in cases {
         let o = PieceOptions { detached: c.detached, ..PieceOptions::default() };
-        let before = replay_pieces(&c.trace, &rig_with(&base, &opts.keys, &start).map_err(ReplayError::Input)?, c.cut, None, o)?;
-        let after = replay_pieces(&c.trace, &fitted, c.cut, opts.builder.as_ref(), o)?;
+        // "Before" with the logs' own latency, "after" with the fitted one.
+        // The builder's model rides with "before": its figures are at the
+        // logs' latency.
+        let before = replay_pieces(&c.trace, &rig_with(&base, &opts.keys, &start).map_err(ReplayError::Input)?, c.cut, opts.builder.as_ref(), o)?;
+        let after = replay_pieces(&c.trace, &fitted, c.cut, None, PieceOptions { latency_s: latency, ..o })?;
         files.push(FileFit {
             name: c.name.clone(),
             pieces: after.pieces.len(),

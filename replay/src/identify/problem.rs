@@ -66,12 +66,18 @@ impl Coords {
     }
 }
 
+/// The fitted name of the logs' command latency: not a rig parameter but
+/// how the logger stamped its commands (it belongs in the mappings'
+/// `latency_s`), fitted because it trades against the motor's constants.
+pub const LATENCY_KEY: &str = "latency_s";
+
 /// The rig with `keys` at `values`; a parameter that is drawn with one of
 /// them in campaigns (the back-EMF constant with the torque constant) moves
-/// by the same ratio unless it is fitted itself.
+/// by the same ratio unless it is fitted itself. [`LATENCY_KEY`] is not the
+/// rig's: [`latency_in`] takes it.
 pub fn rig_with(base: &Rig, keys: &[&'static str], values: &[f64]) -> Result<Rig, String> {
     let mut rig = base.clone();
-    for (k, v) in keys.iter().zip(values) {
+    for (k, v) in keys.iter().zip(values).filter(|(k, _)| **k != LATENCY_KEY) {
         let (nominal, _) = base.nominal_and_tol(k).ok_or_else(|| format!("rig '{}' has no value for {k}", base.id))?;
         rig = rig.overridden(k, *v).map_err(|e| e.to_string())?;
         for follower in model::params::followers_of(&[k]).into_iter().filter(|f| !keys.contains(f)) {
@@ -83,6 +89,11 @@ pub fn rig_with(base: &Rig, keys: &[&'static str], values: &[f64]) -> Result<Rig
         }
     }
     Ok(rig)
+}
+
+/// The fitted command latency, if it is among `keys`.
+pub fn latency_in(keys: &[&'static str], values: &[f64]) -> Option<f64> {
+    keys.iter().position(|k| *k == LATENCY_KEY).map(|i| values[i])
 }
 
 /// Residuals of `cases` on `rig`, in the order every call gives them.
@@ -166,7 +177,8 @@ impl<'a> Problem<'a> {
                 return None;
             }
         };
-        let r = match residuals_of(&self.cases, &rig, self.opts, self.sigma) {
+        let opts = PieceOptions { latency_s: latency_in(&self.keys, &self.values(u)).or(self.opts.latency_s), ..self.opts };
+        let r = match residuals_of(&self.cases, &rig, opts, self.sigma) {
             Ok(r) => r,
             Err(e) => {
                 *self.last_error.borrow_mut() = Some(e);

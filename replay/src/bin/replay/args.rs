@@ -173,7 +173,8 @@ pub struct IdentifyArgs {
     /// A mapping per log, in the same order (or one for every log).
     #[arg(long)]
     pub mapping: Vec<PathBuf>,
-    /// What to fit: cart, pendulum, all, or parameter keys, comma-separated.
+    /// What to fit: cart, pendulum, all, latency (the logs' command
+    /// latency, reported for the mappings), or parameter keys, comma-separated.
     #[arg(long)]
     pub fit: String,
     /// Cut every log into windows of H seconds (closed-loop logs).

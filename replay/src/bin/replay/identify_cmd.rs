@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use replay::ReplayError;
 use replay::csvlog::{CsvMapping, MappingFile, read_csv};
-use replay::identify::{Case, IdentifyOptions, Identification, identify, lumped, parse_fit, rig_with};
+use replay::identify::{Case, IdentifyOptions, Identification, LATENCY_KEY, identify, lumped, parse_fit, rig_with};
 use replay::piecewise::Cut;
 use replay::run::detached;
 use replay::stream::DEFAULT_FIRST_LINES;
@@ -94,7 +94,9 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
             }
         }
     }
-    for p in &r.params {
+    // The logs' latency is not the rig's: it is reported for the mappings.
+    let rig_params: Vec<&replay::identify::Fitted> = r.params.iter().filter(|p| p.key != LATENCY_KEY).collect();
+    for p in &rig_params {
         values.insert(p.key, toml_edit::Value::from(p.value));
         errors.insert(p.key, toml_edit::Value::from(p.uncertainty()));
         // What moves with it (the back-EMF constant with the torque
@@ -127,7 +129,7 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
     let table = doc["measured"].as_table_mut().ok_or_else(|| ReplayError::Input(format!("{}: measured is not a table", path.display())))?;
     table["source"] = toml_edit::value(format!("replay identify, output error through the twin's plant; uncertainty: the larger of the Jacobian's and the jackknife's ({})", r.cross_validation));
     // What this identification wrote: the fitted keys and their followers.
-    let keys: Vec<&str> = r.params.iter().map(|p| p.key).collect();
+    let keys: Vec<&str> = rig_params.iter().map(|p| p.key).collect();
     let followers = model::params::followers_of(&keys);
     let fitted_now: Vec<String> = values.iter().map(|(k, _)| k.to_string()).filter(|k| keys.contains(&k.as_str()) || followers.contains(&k.as_str())).collect();
     let now = |k: &str| fitted_now.iter().any(|f| f == k);
@@ -145,9 +147,9 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
             }
         }
     }
-    for (a, pa) in r.params.iter().enumerate() {
+    for (a, pa) in r.params.iter().enumerate().filter(|(_, p)| p.key != LATENCY_KEY) {
         let mut row = toml_edit::InlineTable::new();
-        for (b, pb) in r.params.iter().enumerate().skip(a + 1) {
+        for (b, pb) in r.params.iter().enumerate().skip(a + 1).filter(|(_, p)| p.key != LATENCY_KEY) {
             row.insert(pb.key, toml_edit::Value::from(r.uncertainty_correlation[a][b]));
         }
         if !row.is_empty() {
@@ -259,6 +261,15 @@ pub fn run(a: IdentifyArgs) -> Result<ExitCode, ReplayError> {
     if let Some(p) = &a.rrd {
         replay::output::write_identify_rrd(p, &cases, &r)?;
         println!("wrote {}", p.display());
+    }
+    if let Some(l) = r.params.iter().find(|p| p.key == LATENCY_KEY) {
+        println!(
+            "the logs' command latency: {:.2} ms ± {:.2} ms; it is how the logger stamped its commands, not a rig parameter: put latency_s = {:.5} in the mappings ({} does not write it)",
+            1e3 * l.value,
+            1e3 * l.uncertainty(),
+            l.value,
+            if a.out.is_some() { "--out" } else { "replay identify" }
+        );
     }
     if let Some(p) = &a.out {
         write_measured(p, &r, &written, &names)?;
