@@ -7,6 +7,7 @@
 use crate::actuator::ActuatorScales;
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::TrackingGains;
+use crate::swing_up::SwingUpConfig;
 
 /// The LQR gain row and the cart set-point it regulates to.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,6 +90,9 @@ pub struct ControllerConfig {
     pub jog_duration_us: u32,
     pub velocity_estimator: VelocityEstimatorKind,
     pub gains: Gains,
+    /// The swing-up after WaitingStill; `None`: the pendulum is lifted by
+    /// hand (WaitingLift), as on the seed firmware.
+    pub swing_up: Option<SwingUpConfig>,
 }
 
 impl ControllerConfig {
@@ -122,6 +126,7 @@ impl ControllerConfig {
             jog_duration_us: 100_000,
             velocity_estimator: VelocityEstimatorKind::BackwardDifference { samples: 10 },
             gains: Gains { k: [9.35777, 2.05238, -0.968795, -1.56884], x_ref_m: 0.0 },
+            swing_up: None,
         }
     }
 

@@ -2,6 +2,7 @@
 //! twin both make: counts and the switch in, a signed duty out.
 
 use crate::actuator::{clamp_duty, force_to_duty_scaled};
+use crate::swing_up::swing_up_accel;
 use crate::config::{ControllerConfig, DerivedConstants};
 use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
 use crate::lqr::lqr_force_n;
@@ -31,8 +32,12 @@ pub struct StepOutput {
     /// θ, x from the counts and zeros after this step; velocities from the
     /// configured estimator.
     pub estimate: StateEstimate,
-    /// The saturated LQR force in Running, 0 otherwise.
+    /// The saturated LQR force in Running, the swing-up's motor force in
+    /// SwingingUp, 0 otherwise.
     pub force_n: f32,
+    /// The pendulum's energy the swing-up law saw (units of m·g·l above
+    /// hanging; 2 is upright at rest); 0 outside SwingingUp.
+    pub swing_energy: f32,
 }
 
 /// Supervisor, estimators and control law; small and `Copy`.
@@ -62,6 +67,12 @@ impl Controller {
     /// `pendulum_zero_counts` (the true upright). Kill rules still apply.
     pub const fn new_running(config: ControllerConfig, cart_zero_counts: i32, pendulum_zero_counts: i32) -> Self {
         Self::with_supervisor(config, Supervisor::new_running(cart_zero_counts, pendulum_zero_counts))
+    }
+
+    /// Starts in SwingingUp with the pendulum's zero upright (see
+    /// [`Supervisor::new_swinging`]).
+    pub const fn new_swinging(config: ControllerConfig, cart_zero_counts: i32, pendulum_upright_counts: i32) -> Self {
+        Self::with_supervisor(config, Supervisor::new_swinging(cart_zero_counts, pendulum_upright_counts))
     }
 
     const fn with_supervisor(config: ControllerConfig, supervisor: Supervisor) -> Self {
@@ -104,7 +115,7 @@ impl Controller {
 
         // Positions with the zeros as they are after this step's transition
         // (the same unless the transition moved a zero).
-        let positions = if supervised.zeros_changed {
+        let positions = if supervised.zeros_changed || supervised.pendulum_turns != 0 {
             self.supervisor.zeros().positions(&inputs, config, derived)
         } else {
             measured
@@ -113,6 +124,12 @@ impl Controller {
 
         // A zero shift is a jump in the measured position, not motion: start
         // the estimators again there (the seed refills its buffers).
+        if supervised.pendulum_turns != 0 {
+            // A catch after whole turns: θ jumped by exactly −turns·2π while
+            // the pendulum moves; keep its velocity.
+            let counts = supervised.pendulum_turns.wrapping_mul(config.pendulum_encoder.counts_per_rev);
+            self.theta_estimator.shift(-(counts as f32) * derived.theta_rad_per_count);
+        }
         let (theta_dot_rad_s, x_dot_m_s) = if !self.primed || supervised.zeros_changed {
             self.theta_estimator.refill(theta_rad, now_us);
             self.x_estimator.refill(x_m, now_us);
@@ -126,16 +143,30 @@ impl Controller {
         };
         let estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
 
-        let (duty, force_n) = match supervised.command {
-            Command::Balance => {
+        let mut swing_energy = 0.0;
+        let (duty, force_n) = match (supervised.command, config.swing_up.as_ref()) {
+            (Command::Balance, _) => {
                 let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
                 (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
             }
-            Command::Duty(duty) => (clamp_duty(duty, config), 0.0),
+            (Command::SwingUp, Some(su)) => {
+                // The law wants θ the short way from upright: the
+                // supervisor wrapped it in counts, exact whatever turns
+                // were made.
+                let command = swing_up_accel(su, supervised.swing_theta_rad, theta_dot_rad_s, x_m, x_dot_m_s);
+                self.supervisor.set_swing_energy(command.energy);
+                swing_energy = command.energy;
+                let force_n = command.force_n;
+                let duty = force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator);
+                let cap = su.max_duty;
+                (if duty > cap { cap } else if duty < -cap { -cap } else { duty }, force_n)
+            }
+            (Command::SwingUp, None) => (0, 0.0),
+            (Command::Duty(duty), _) => (clamp_duty(duty, config), 0.0),
         };
         // Belt and braces: a killed controller never drives the motor.
         let duty = if supervised.mode.is_killed() { 0 } else { duty };
 
-        StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n }
+        StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n, swing_energy }
     }
 }

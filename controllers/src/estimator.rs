@@ -177,6 +177,14 @@ impl BackwardDifference {
         self.velocity = 0.0;
     }
 
+    /// Moves every stored sample by `delta`: the zero moved by a whole
+    /// number of turns, which is not motion, and the velocity is kept.
+    pub fn shift(&mut self, delta: f32) {
+        for p in self.positions.iter_mut() {
+            *p += delta;
+        }
+    }
+
     /// Adds a sample (overwriting the oldest) and returns the new estimate.
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
         self.update_shared(position, now_us, &mut SpanReciprocal::new())
@@ -304,6 +312,12 @@ impl TrackingFilter {
         self.last_us = now_us;
     }
 
+    /// Moves the filter's position by `delta` (a zero moved by whole turns),
+    /// keeping its velocity and acceleration.
+    pub fn shift(&mut self, delta: f32) {
+        self.position += delta;
+    }
+
     /// Predicts to `now_us`, corrects with the measured `position` and returns
     /// the velocity estimate.
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
@@ -376,6 +390,14 @@ impl VelocityEstimator {
 
     pub fn update(&mut self, position: f32, now_us: u32) -> f32 {
         self.update_shared(position, now_us, &mut SharedTiming::new())
+    }
+
+    /// Moves the estimator's history by `delta` without a velocity transient.
+    pub fn shift(&mut self, delta: f32) {
+        match self {
+            Self::BackwardDifference(e) => e.shift(delta),
+            Self::Tracking(e) => e.shift(delta),
+        }
     }
 
     /// [`VelocityEstimator::update`] with time scales shared between the

@@ -22,6 +22,15 @@ pub const F_CPU_HZ: u32 = 16_000_000;
 /// The telemetry UART rate: exact at 16 MHz with U2X0 (docs/serial-log.md).
 pub const BAUD: u32 = 1_000_000;
 
+/// The least sample-to-PWM lead of a firmware built with the swing-up,
+/// µs: its step in SWINGING_UP (the energy, sin and cos, the velocity loop
+/// and the pendulum's pull, in f32 library calls) measured mean 9 069 and
+/// max 9 743 cycles (609 µs) in simavr over `scenarios/swing-up-startup.toml`,
+/// past the 8 000 cycles of the seed's 500 µs; 700 µs = 11 200 cycles.
+/// The firmware's build script samples at least this early, and the twin
+/// runs swing-up scenarios with this latency, so both model the same loop.
+pub const SWING_UP_LEAD_US: u32 = 700;
+
 /// A pin of the ATmega328P: its port letter and bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct PortPin {
@@ -118,31 +127,44 @@ impl fmt::Display for GainsHash {
 pub enum StartMode {
     /// As flashed: homing, the start-up sequence, the catch by hand.
     Homing,
+    /// As flashed with the swing-up: homing, the start-up sequence, then
+    /// the firmware raises the pendulum itself (header `lift=swing_up`).
+    SwingUp,
     /// `start-running`: balancing from reset with the rig held upright and
     /// centred (processor-in-the-loop balance runs only; never flashed).
     Running,
 }
 
 impl StartMode {
-    /// From the mode a firmware's header says it starts in.
-    pub fn of(mode: Mode) -> Option<StartMode> {
-        match mode {
-            Mode::Homing => Some(StartMode::Homing),
-            Mode::Running => Some(StartMode::Running),
+    /// From the mode a firmware's header says it starts in and whether it
+    /// swings up (its `lift=swing_up`).
+    pub fn of(mode: Mode, swings_up: bool) -> Option<StartMode> {
+        match (mode, swings_up) {
+            (Mode::Homing, false) => Some(StartMode::Homing),
+            (Mode::Homing, true) => Some(StartMode::SwingUp),
+            (Mode::Running, _) => Some(StartMode::Running),
             _ => None,
         }
     }
 
     pub const fn as_str(self) -> &'static str {
-        self.mode().as_str()
+        match self {
+            StartMode::SwingUp => "homing (swing-up)",
+            _ => self.mode().as_str(),
+        }
     }
 
     /// The supervisor's mode at reset.
     pub const fn mode(self) -> Mode {
         match self {
-            StartMode::Homing => Mode::Homing,
+            StartMode::Homing | StartMode::SwingUp => Mode::Homing,
             StartMode::Running => Mode::Running,
         }
+    }
+
+    /// Whether the firmware swings the pendulum up after the start-up.
+    pub const fn swings_up(self) -> bool {
+        matches!(self, StartMode::SwingUp)
     }
 }
 
@@ -158,8 +180,8 @@ pub struct FirmwareNeeds {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Incompatible {
     /// The firmware starts in a mode the run cannot use (`found`: the
-    /// header's start mode).
-    StartMode { needed: StartMode, found: Mode },
+    /// header's start mode and lift).
+    StartMode { needed: StartMode, found: Option<StartMode> },
     /// The firmware carries other gains than the run means to exercise.
     Gains { needed: GainsHash, found: GainsHash },
 }
@@ -170,12 +192,17 @@ impl fmt::Display for Incompatible {
             Incompatible::StartMode { needed: StartMode::Running, found } => write!(
                 f,
                 "it starts in {}; a run that balances from t = 0 needs a firmware that starts in RUNNING (cargo feature start-running, firmware-avr/build-pil.sh → balance.elf)",
-                found.as_str()
+                found.map_or("an unknown mode", StartMode::as_str)
             ),
             Incompatible::StartMode { needed: StartMode::Homing, found } => write!(
                 f,
-                "it starts in {}; the start-up sequence needs the firmware as flashed (starts in HOMING, firmware-avr/build-pil.sh → startup.elf)",
-                found.as_str()
+                "it starts in {}; the start-up sequence with a lift by hand needs the firmware as flashed (starts in HOMING, firmware-avr/build-pil.sh → startup.elf)",
+                found.map_or("an unknown mode", StartMode::as_str)
+            ),
+            Incompatible::StartMode { needed: StartMode::SwingUp, found } => write!(
+                f,
+                "it starts in {}; the start-up sequence with the swing-up needs a firmware built with it (cargo feature swing-up, firmware-avr/build-pil.sh → swingup.elf)",
+                found.map_or("an unknown mode", StartMode::as_str)
             ),
             Incompatible::Gains { needed, found } => write!(
                 f,
@@ -189,9 +216,10 @@ impl FirmwareNeeds {
     /// Whether a firmware that starts in `start_mode` with `gains` (its
     /// header) can do the run: the one check every path (run, suite,
     /// validate, replay) makes.
-    pub fn check(&self, start_mode: Mode, gains: GainsHash) -> Result<(), Incompatible> {
-        if StartMode::of(start_mode) != Some(self.start) {
-            return Err(Incompatible::StartMode { needed: self.start, found: start_mode });
+    pub fn check(&self, start_mode: Mode, swings_up: bool, gains: GainsHash) -> Result<(), Incompatible> {
+        let found = StartMode::of(start_mode, swings_up);
+        if found != Some(self.start) {
+            return Err(Incompatible::StartMode { needed: self.start, found });
         }
         if let Some(needed) = self.gains
             && needed != gains

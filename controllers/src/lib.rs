@@ -17,9 +17,11 @@ pub mod fbits;
 pub mod firmware;
 pub mod lqr;
 pub mod supervisor;
+pub mod swing_up;
 pub mod telemetry;
 
 pub use config::{ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
 pub use controller::{BoardInputs, Controller, StepOutput};
 pub use estimator::StateEstimate;
 pub use supervisor::{Event, KillReason, Mode};
+pub use swing_up::SwingUpConfig;

@@ -2,21 +2,25 @@
 //!
 //! Homing → BackingOff → Centring → WaitingStill (sample, zero θ at hanging,
 //! jog) → WaitingLift → Running, with Killed(reason) reachable from every
-//! mode and never left. All timing is from the caller's `now_us` with
-//! `wrapping_sub`; nothing here blocks.
+//! mode and never left. With a swing-up configured, WaitingStill is followed
+//! by SwingingUp instead of WaitingLift: SwingingUp → Running at the catch,
+//! and Running → SwingingUp when a fresh catch is lost (the angle leaves the
+//! kill limit within the catch grace; later it kills as usual). All timing is
+//! from the caller's `now_us` with `wrapping_sub`; nothing here blocks.
 
 use crate::actuator::clamp_duty;
 use crate::config::{ControllerConfig, DerivedConstants};
 use crate::controller::BoardInputs;
 use crate::fbits;
-use crate::encoder::{counts_to_m, counts_to_m_scaled, counts_to_rad, counts_to_rad_scaled, shift_zero_half_turn, zero_here};
+use crate::encoder::{counts_to_m, counts_to_m_scaled, counts_to_rad, counts_to_rad_scaled, shift_zero_half_turn, signed_counts, zero_here};
+use crate::swing_up::{in_catch, wrap_counts};
 
 /// Why the motor was switched off for good.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum KillReason {
     /// The limit switch closed outside Homing/BackingOff.
     LimitSwitch,
-    /// Running with |x| > half-travel − margin.
+    /// Running or SwingingUp with |x| > half-travel − margin.
     TrackEnd,
     /// Running with |θ| > the kill angle.
     Angle,
@@ -46,6 +50,8 @@ pub enum Mode {
     WaitingStill,
     /// Motor off until the pendulum is lifted to near upright.
     WaitingLift,
+    /// Pumping the pendulum's energy up to the catch (θ from upright).
+    SwingingUp,
     /// Balancing with the LQR law.
     Running,
     /// Motor off for good.
@@ -61,6 +67,7 @@ impl Mode {
             Self::Centring => "centring",
             Self::WaitingStill => "waiting_still",
             Self::WaitingLift => "waiting_lift",
+            Self::SwingingUp => "swinging_up",
             Self::Running => "running",
             Self::Killed(_) => "killed",
         }
@@ -87,6 +94,8 @@ pub enum Command {
     Duty(i16),
     /// Run the balance law.
     Balance,
+    /// Run the swing-up law.
+    SwingUp,
 }
 
 /// The zero offsets that turn raw counts into θ and x.
@@ -154,6 +163,13 @@ pub struct SupervisorOutput {
     pub event: Option<Event>,
     /// The zeros moved this step: velocity estimators must be refilled.
     pub zeros_changed: bool,
+    /// Whole turns the pendulum's zero moved at a catch (θ jumped by
+    /// −turns·2π): the estimators are shifted, not refilled, since the
+    /// pendulum is moving.
+    pub pendulum_turns: i32,
+    /// In SwingingUp: θ from upright the short way (wrapped in counts),
+    /// which the swing-up law takes; 0 in other modes.
+    pub swing_theta_rad: f32,
 }
 
 /// Most stillness samples the fixed buffer can hold.
@@ -208,6 +224,24 @@ pub struct Supervisor {
     still_count: usize,
     /// Time of the latest stillness sample, or the start of the jog phase.
     phase_time_us: u32,
+    /// The latest swing-up energy (units of m·g·l above hanging), fed back
+    /// by the controller after its swing-up step: the catch judges it.
+    swing_energy: f32,
+    /// In the grace after a catch, since `caught_at_us`.
+    catch_fresh: bool,
+    caught_at_us: u32,
+    /// This sample's wrapped θ while swinging (set by the catch check).
+    swing_theta_rad: f32,
+}
+
+/// How an advance moved the zeros.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ZeroMove {
+    None,
+    /// A jump the estimators must not see as motion: refill them.
+    Jump,
+    /// The pendulum zero moved by whole turns while the pendulum moves.
+    Turns(i32),
 }
 
 impl Supervisor {
@@ -225,6 +259,17 @@ impl Supervisor {
         )
     }
 
+    /// Starts pumping at once, as if the start-up sequence had just zeroed
+    /// θ hanging at the centre: x = 0 at `cart_zero_counts`, θ = 0 (upright)
+    /// at `pendulum_upright_counts`. Needs `config.swing_up`; without it the
+    /// motor stays off.
+    pub const fn new_swinging(cart_zero_counts: i32, pendulum_upright_counts: i32) -> Self {
+        Self::with_mode(
+            Mode::SwingingUp,
+            Zeros { cart_zero_counts, cart_offset_m: 0.0, pendulum_zero_counts: pendulum_upright_counts },
+        )
+    }
+
     const fn with_mode(mode: Mode, zeros: Zeros) -> Self {
         Self {
             mode,
@@ -234,7 +279,16 @@ impl Supervisor {
             still_next: 0,
             still_count: 0,
             phase_time_us: 0,
+            swing_energy: 0.0,
+            catch_fresh: false,
+            caught_at_us: 0,
+            swing_theta_rad: 0.0,
         }
+    }
+
+    /// Tells the supervisor the energy the swing-up law saw this step.
+    pub fn set_swing_energy(&mut self, energy: f32) {
+        self.swing_energy = energy;
     }
 
     pub fn mode(&self) -> Mode {
@@ -265,22 +319,51 @@ impl Supervisor {
         derived: &DerivedConstants,
     ) -> SupervisorOutput {
         let from = self.mode;
-        let mut zeros_changed = false;
+        let mut moved = ZeroMove::None;
         let mut event = None;
 
         if !from.is_killed() {
-            if let Some(reason) = self.kill_reason(inputs, positions, config, derived) {
-                self.mode = Mode::Killed(reason);
-                event = Some(Event::Killed { from, reason });
-            } else {
-                zeros_changed = self.advance(inputs, positions, now_us, config, derived);
-                if self.mode != from {
+            match self.kill_reason(inputs, positions, config, derived) {
+                Some(KillReason::Angle) if self.catch_lost_allowed(now_us, config) => {
+                    // Still on the track: pump again instead of giving up.
+                    self.mode = Mode::SwingingUp;
+                    self.catch_fresh = false;
                     event = Some(Event::Transition { from, to: self.mode });
+                }
+                Some(reason) => {
+                    self.mode = Mode::Killed(reason);
+                    event = Some(Event::Killed { from, reason });
+                }
+                None => {
+                    moved = self.advance(inputs, positions, now_us, config, derived);
+                    if self.mode != from {
+                        event = Some(Event::Transition { from, to: self.mode });
+                    }
                 }
             }
         }
 
-        SupervisorOutput { mode: self.mode, command: self.command(config), event, zeros_changed }
+        let (zeros_changed, pendulum_turns) = match moved {
+            ZeroMove::None => (false, 0),
+            ZeroMove::Jump => (true, 0),
+            ZeroMove::Turns(t) => (false, t),
+        };
+        // Entered this step (after the jog, or a lost catch): the catch
+        // check did not run, so take this sample's angle here.
+        if self.mode == Mode::SwingingUp && from != Mode::SwingingUp {
+            self.swing_theta_rad = self.wrapped_theta_rad(inputs, config, derived).1;
+        }
+        let swing_theta_rad = if self.mode == Mode::SwingingUp { self.swing_theta_rad } else { 0.0 };
+        SupervisorOutput { mode: self.mode, command: self.command(config), event, zeros_changed, pendulum_turns, swing_theta_rad }
+    }
+
+    /// A lost catch returns to pumping: Running, swing-up configured, and
+    /// within the grace after the catch.
+    fn catch_lost_allowed(&self, now_us: u32, config: &ControllerConfig) -> bool {
+        match config.swing_up.as_ref() {
+            Some(su) => self.mode == Mode::Running && self.catch_fresh && now_us.wrapping_sub(self.caught_at_us) < su.catch_grace_us,
+            None => false,
+        }
     }
 
     fn kill_reason(
@@ -294,42 +377,46 @@ impl Supervisor {
         if inputs.limit_switch_pressed && !switch_allowed {
             return Some(KillReason::LimitSwitch);
         }
-        if self.mode == Mode::Running {
-            return running_kill_check_limits(positions.x_m, positions.theta_rad, derived.track_kill_m, config.kill_angle_rad);
+        match self.mode {
+            Mode::Running => running_kill_check_limits(positions.x_m, positions.theta_rad, derived.track_kill_m, config.kill_angle_rad),
+            // Swinging, the pendulum goes everywhere: only the track counts.
+            Mode::SwingingUp if !fbits::abs_le(positions.x_m, derived.track_kill_m) => Some(KillReason::TrackEnd),
+            _ => None,
         }
-        None
     }
 
-    /// The start-up transitions; returns whether the zeros moved. Every
+    /// The start-up transitions; returns how the zeros moved. Every
     /// position it judges is taken with the zeros as they were on entry,
     /// i.e. `positions`.
-    fn advance(&mut self, inputs: &BoardInputs, positions: Positions, now_us: u32, config: &ControllerConfig, derived: &DerivedConstants) -> bool {
+    fn advance(&mut self, inputs: &BoardInputs, positions: Positions, now_us: u32, config: &ControllerConfig, derived: &DerivedConstants) -> ZeroMove {
+        let jumped = |moved: bool| if moved { ZeroMove::Jump } else { ZeroMove::None };
         match self.mode {
             Mode::Homing => {
                 if inputs.limit_switch_pressed {
                     self.mode = Mode::BackingOff;
                 }
-                false
+                ZeroMove::None
             }
             Mode::BackingOff => {
                 if inputs.limit_switch_pressed {
-                    return false;
+                    return ZeroMove::None;
                 }
                 // The switch has just opened: here the cart is at the end of
                 // its usable travel, x = +half-travel.
                 self.zeros.cart_zero_counts = zero_here(inputs.cart_counts);
                 self.zeros.cart_offset_m = config.half_travel_m;
                 self.mode = Mode::Centring;
-                true
+                ZeroMove::Jump
             }
             Mode::Centring => {
                 if positions.x_m <= 0.0 {
                     self.mode = Mode::WaitingStill;
                     self.start_still_sampling(inputs.pendulum_counts, now_us);
                 }
-                false
+                ZeroMove::None
             }
-            Mode::WaitingStill => self.advance_still(inputs, now_us, config, derived.theta_rad_per_count),
+            Mode::WaitingStill => jumped(self.advance_still(inputs, now_us, config, derived.theta_rad_per_count)),
+            Mode::SwingingUp => self.advance_swing(inputs, now_us, config, derived),
             Mode::WaitingLift => {
                 let theta_from_hanging = positions.theta_rad;
                 let lift_rad = core::f32::consts::PI - config.lift_window_rad;
@@ -340,13 +427,55 @@ impl Supervisor {
                         &config.pendulum_encoder,
                     );
                     self.mode = Mode::Running;
-                    true
+                    ZeroMove::Jump
                 } else {
-                    false
+                    ZeroMove::None
                 }
             }
-            Mode::Running | Mode::Killed(_) => false,
+            Mode::Running => {
+                if self.catch_fresh && config.swing_up.as_ref().is_some_and(|su| now_us.wrapping_sub(self.caught_at_us) >= su.catch_grace_us) {
+                    self.catch_fresh = false;
+                }
+                ZeroMove::None
+            }
+            Mode::Killed(_) => ZeroMove::None,
         }
+    }
+
+    /// SwingingUp: the catch when the wrapped angle and the last energy are
+    /// inside the window. The zero moves by the whole turns made while
+    /// swinging, so Running sees θ the short way from upright.
+    fn advance_swing(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig, derived: &DerivedConstants) -> ZeroMove {
+        let Some(su) = config.swing_up.as_ref() else { return ZeroMove::None };
+        let cpr = config.pendulum_encoder.counts_per_rev;
+        let ((signed, wrapped), theta_rad) = self.wrapped_theta_rad(inputs, config, derived);
+        self.swing_theta_rad = theta_rad;
+        if !in_catch(su, theta_rad, self.swing_energy) {
+            return ZeroMove::None;
+        }
+        self.mode = Mode::Running;
+        self.catch_fresh = true;
+        self.caught_at_us = now_us;
+        let turns = if cpr > 0 { signed.wrapping_sub(wrapped) / cpr } else { 0 };
+        if turns == 0 {
+            return ZeroMove::None;
+        }
+        // signed' = signed − turns·cpr, so zero' = zero + sign·turns·cpr.
+        let step = turns.wrapping_mul(cpr);
+        self.zeros.pendulum_zero_counts = if config.pendulum_encoder.sign < 0 {
+            self.zeros.pendulum_zero_counts.wrapping_sub(step)
+        } else {
+            self.zeros.pendulum_zero_counts.wrapping_add(step)
+        };
+        ZeroMove::Turns(turns)
+    }
+
+    /// ((signed counts from the zero, the same wrapped the short way), the
+    /// wrapped angle in rad).
+    fn wrapped_theta_rad(&self, inputs: &BoardInputs, config: &ControllerConfig, derived: &DerivedConstants) -> ((i32, i32), f32) {
+        let signed = signed_counts(inputs.pendulum_counts, self.zeros.pendulum_zero_counts, &config.pendulum_encoder);
+        let wrapped = wrap_counts(signed, config.pendulum_encoder.counts_per_rev);
+        ((signed, wrapped), wrapped as f32 * derived.theta_rad_per_count)
     }
 
     fn start_still_sampling(&mut self, pendulum_counts: i32, now_us: u32) {
@@ -421,10 +550,23 @@ impl Supervisor {
                 false
             }
             StillPhase::JogPositive => {
-                if elapsed_us >= config.jog_duration_us {
-                    self.mode = Mode::WaitingLift;
+                if elapsed_us < config.jog_duration_us {
+                    return false;
                 }
-                false
+                if config.swing_up.is_none() {
+                    self.mode = Mode::WaitingLift;
+                    return false;
+                }
+                // Swing-up: θ from upright from here on (hanging reads ±π),
+                // so the catch and the LQR share one zero.
+                self.zeros.pendulum_zero_counts = shift_zero_half_turn(
+                    inputs.pendulum_counts,
+                    self.zeros.pendulum_zero_counts,
+                    &config.pendulum_encoder,
+                );
+                self.swing_energy = 0.0;
+                self.mode = Mode::SwingingUp;
+                true
             }
         }
     }
@@ -440,6 +582,7 @@ impl Supervisor {
                 StillPhase::JogPositive => config.jog_duty,
             },
             Mode::Running => return Command::Balance,
+            Mode::SwingingUp => return Command::SwingUp,
             Mode::WaitingLift | Mode::Killed(_) => 0,
         };
         Command::Duty(clamp_duty(duty, config))

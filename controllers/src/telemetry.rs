@@ -96,6 +96,9 @@ pub struct Header<'a> {
     pub baud: u32,
     /// The first mode after reset (`homing`, or `running` in a bench build).
     pub start_mode: Mode,
+    /// The firmware swings the pendulum up after the start-up sequence
+    /// (written `lift=swing_up`; absent: the lift is by hand).
+    pub swing_up: bool,
     /// The reset cause register (MCUSR) read at start-up.
     pub reset_flags: u8,
 }
@@ -146,6 +149,7 @@ pub const fn mode_code(mode: Mode) -> u8 {
         Mode::Centring => b'C',
         Mode::WaitingStill => b'S',
         Mode::WaitingLift => b'L',
+        Mode::SwingingUp => b'U',
         Mode::Running => b'R',
         Mode::Killed(KillReason::LimitSwitch) => b'l',
         Mode::Killed(KillReason::TrackEnd) => b't',
@@ -161,6 +165,7 @@ pub const fn mode_from_code(code: u8) -> Option<Mode> {
         b'C' => Mode::Centring,
         b'S' => Mode::WaitingStill,
         b'L' => Mode::WaitingLift,
+        b'U' => Mode::SwingingUp,
         b'R' => Mode::Running,
         b'l' => Mode::Killed(KillReason::LimitSwitch),
         b't' => Mode::Killed(KillReason::TrackEnd),
@@ -172,8 +177,8 @@ pub const fn mode_from_code(code: u8) -> Option<Mode> {
 /// The inverse of `Mode::as_str` for every mode but Killed (which an event
 /// never names as `from` or `to`).
 pub fn mode_from_name(name: &[u8]) -> Option<Mode> {
-    const MODES: [Mode; 6] =
-        [Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::Running];
+    const MODES: [Mode; 7] =
+        [Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::SwingingUp, Mode::Running];
     MODES.into_iter().find(|m| m.as_str().as_bytes() == name)
 }
 
@@ -361,6 +366,9 @@ pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
     w.dec_u32(header.baud);
     w.bytes(b",start=");
     w.bytes(header.start_mode.as_str().as_bytes());
+    if header.swing_up {
+        w.bytes(b",lift=swing_up");
+    }
     w.bytes(b",reset=");
     w.dec_u32(header.reset_flags as u32);
     w.bytes(b",radix=16,fields=");

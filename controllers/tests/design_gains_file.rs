@@ -32,7 +32,48 @@ fn sample() -> GainsFile {
             inertia_com_kg_m2: 0.0,
             gravity_m_s2: 9.8,
         },
+        swing_up: None,
     }
+}
+
+fn swing_up() -> controllers::design::SwingUpParams {
+    controllers::design::SwingUpParams {
+        energy_target: 2.064,
+        energy_gain_m_s: 2.598,
+        pump_speed_m_s: 0.4847,
+        cart_band_m: 0.1505,
+        cart_gain_per_s: 0.9323,
+        wall_gain_per_s: 22.59,
+        speed_loop_per_s: 19.65,
+        catch_window_rad: 0.3513,
+        catch_energy_band: 0.5284,
+        catch_grace_s: 1.0,
+        max_duty: 100.0,
+    }
+}
+
+#[test]
+fn a_swing_up_table_round_trips_and_a_bad_value_is_placed() {
+    let g = GainsFile { swing_up: Some(swing_up()), ..sample() };
+    let text = g.to_toml_string().unwrap();
+    assert!(text.contains("[swing_up]"), "{text}");
+    assert_eq!(GainsFile::from_toml_str(&text, "g.toml").unwrap(), g);
+    // Without the table the file is as before (no empty table written).
+    assert!(!sample().to_toml_string().unwrap().contains("swing_up"));
+    // A target above 4 units of m·g·l, a zero gain, a negative band: each
+    // named with its line and column.
+    for (key, bad) in [("energy_target", "5.0"), ("energy_gain_m_s", "0.0"), ("cart_band_m", "-0.1"), ("catch_window_rad", "2.0"), ("max_duty", "99.5")] {
+        let edited: String = text
+            .lines()
+            .map(|l| if l.starts_with(&format!("{key} = ")) { format!("{key} = {bad}\n") } else { format!("{l}\n") })
+            .collect();
+        let e = GainsFile::from_toml_str(&edited, "g.toml").unwrap_err().to_string();
+        let line = edited.lines().position(|l| l.starts_with(&format!("{key} = "))).unwrap() + 1;
+        assert!(e.starts_with(&format!("g.toml:{line}:1: invalid `swing_up.{key}`")), "{key}: {e}");
+    }
+    // A negative gain is a sign to validate, not a number to refuse.
+    let flipped = GainsFile { swing_up: Some(controllers::design::SwingUpParams { energy_gain_m_s: -2.598, ..swing_up() }), ..sample() };
+    assert!(GainsFile::from_toml_str(&flipped.to_toml_string().unwrap(), "g.toml").is_ok());
 }
 
 #[test]

@@ -108,6 +108,7 @@ fn the_header_carries_every_key_in_decimal() {
         latency_us: 1000,
         baud: 1_000_000,
         start_mode: Mode::Homing,
+        swing_up: false,
         reset_flags: 1,
     };
     let n = encode_header(&h, &mut buf).unwrap();

@@ -84,7 +84,7 @@ fn the_header_round_trips() {
     let mut buf = [0u8; 300];
     let h = Header {
         firmware: "firmware-avr/0.1.0", rig_id: "seed", rig_fingerprint: "4f7db08e4ac81fde",
-        gains_hash: controllers::firmware::GainsHash(0xdead_beef), period_us: 2000, latency_us: 500, baud: 1_000_000, start_mode: Mode::Running, reset_flags: 5,
+        gains_hash: controllers::firmware::GainsHash(0xdead_beef), period_us: 2000, latency_us: 500, baud: 1_000_000, start_mode: Mode::Running, swing_up: false, reset_flags: 5,
     };
     let n = encode_header(&h, &mut buf).unwrap();
     let Ok(Line::Header(p)) = parse_line(&buf[..n]) else { panic!("{}", String::from_utf8_lossy(&buf[..n])) };

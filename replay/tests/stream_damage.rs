@@ -11,7 +11,7 @@ fn header(start: Mode) -> Vec<u8> {
     let mut buf = [0u8; 300];
     let h = Header {
         firmware: "firmware-avr/0.1.0", rig_id: "seed", rig_fingerprint: "4f7db08e4ac81fde",
-        gains_hash: controllers::firmware::GainsHash(0x327a_0021), period_us: 2000, latency_us: 1000, baud: 1_000_000, start_mode: start, reset_flags: 1,
+        gains_hash: controllers::firmware::GainsHash(0x327a_0021), period_us: 2000, latency_us: 1000, baud: 1_000_000, start_mode: start, swing_up: false, reset_flags: 1,
     };
     let n = encode_header(&h, &mut buf).unwrap();
     buf[..n].to_vec()

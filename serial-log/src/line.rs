@@ -39,6 +39,9 @@ pub struct HeaderLine {
     pub baud: u32,
     /// `start=`: the mode after reset.
     pub start_mode: Mode,
+    /// `lift=swing_up`: the firmware swings the pendulum up after the
+    /// start-up sequence (absent or `lift=hand`: a hand lifts it).
+    pub swing_up: bool,
     /// `reset=`: MCUSR at start-up (bit 0 power-on, 1 external, 2 brown-out,
     /// 3 watchdog).
     pub reset_flags: u8,
@@ -288,6 +291,14 @@ fn parse_header(text: &str) -> Result<HeaderLine, LineError> {
         }
         entries.push((key, value));
     }
+    let swing_up = match entries.iter().position(|(k, _)| *k == "lift") {
+        None => false,
+        Some(i) => match entries.remove(i).1 {
+            "swing_up" => true,
+            "hand" => false,
+            other => return Err(field_error("lift", other, "swing_up or hand")),
+        },
+    };
     let mut take = |key: &'static str| -> Result<&str, LineError> {
         let i = entries.iter().position(|(k, _)| *k == key).ok_or(LineError::MissingKey(key))?;
         Ok(entries.remove(i).1)
@@ -334,6 +345,7 @@ fn parse_header(text: &str) -> Result<HeaderLine, LineError> {
         latency_us,
         baud,
         start_mode,
+        swing_up,
         reset_flags,
         fields,
         extra,

@@ -44,6 +44,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 use super::lqr::Method;
+use super::swing_up::SwingUpParams;
 
 /// The rig model a gain was designed on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,6 +85,10 @@ pub struct GainsFile {
     pub designed_with: String,
     /// The rig stamp.
     pub rig: RigStamp,
+    /// The swing-up's parameters (`twin swingup` writes them); absent: the
+    /// gains balance only, after a lift by hand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_up: Option<SwingUpParams>,
 }
 
 /// Why a gains file could not be read or written.
@@ -172,13 +177,13 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
 use model::toml_place::key_span;
 
 struct Problem {
-    key: &'static str,
+    key: String,
     message: String,
 }
 
-fn problem(key: &'static str, message: impl Into<String>) -> Problem {
+fn problem(key: impl Into<String>, message: impl Into<String>) -> Problem {
     Problem {
-        key,
+        key: key.into(),
         message: message.into(),
     }
 }
@@ -237,6 +242,9 @@ impl GainsFile {
                 return Err(problem(key, format!("{v} must be finite and {need}")));
             }
         }
+        if let Some(su) = &self.swing_up {
+            su.check().map_err(|p| problem(format!("swing_up.{}", p.key), p.message))?;
+        }
         Ok(())
     }
 
@@ -244,7 +252,7 @@ impl GainsFile {
     pub fn to_toml_string(&self) -> Result<String, GainsFileError> {
         self.check().map_err(|p| GainsFileError::Invalid {
             file: "<to_toml_string>".to_string(),
-            key: p.key.to_string(),
+            key: p.key,
             line: None,
             column: None,
             message: p.message,

@@ -13,6 +13,7 @@
 //! * [`gains_file`]: the TOML gains file.
 //! * [`gains_choice`]: which gains a run uses, and the rig-stamp policy.
 //! * [`rig_config`]: a rig's hardware profile → the controller's constants.
+//! * [`swing_up`]: the gains file's `[swing_up]` → the swing-up's constants.
 
 pub mod discretize;
 pub mod error;
@@ -21,6 +22,7 @@ pub mod gains_file;
 pub mod lqr;
 pub mod riccati;
 pub mod rig_config;
+pub mod swing_up;
 mod validate;
 
 pub use discretize::{SampledCost, sampled_cost, zoh};
@@ -31,5 +33,6 @@ pub use lqr::{
     LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
 };
 pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};
+pub use swing_up::{SwingUpParams, swing_up_config};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
 pub use validate::{PSD_TOL, SYMMETRY_TOL};

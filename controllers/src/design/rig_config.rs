@@ -153,6 +153,7 @@ fn config_of(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoi
         jog_duration_us: micros("safety.jog_time_s", s.jog_time_s.value)?,
         velocity_estimator,
         gains: Gains { k: gains.map(|k| k as f32), x_ref_m: 0.0 },
+        swing_up: None,
     })
 }
 
@@ -213,6 +214,14 @@ pub fn config_rust_expr(config: &ControllerConfig) -> String {
     field("gains", format!(
         "::controllers::Gains {{ k: [{}, {}, {}, {}], x_ref_m: {} }}",
         f(k[0]), f(k[1]), f(k[2]), f(k[3]), f(c.gains.x_ref_m)));
+    field("swing_up", match &c.swing_up {
+        None => "None".to_string(),
+        Some(su) => format!(
+            "Some(::controllers::SwingUpConfig {{ half_inv_natural_freq_sq_s2: {}, loop_force_per_m_s: {}, pendulum_moment_kg_m: {}, gravity_pull_n: {}, energy_target: {}, energy_gain_m_s: {}, pump_speed_m_s: {}, cart_band_m: {}, cart_gain_per_s: {}, wall_gain_per_s: {}, catch_window_rad: {}, catch_energy_band: {}, catch_grace_us: {}_u32, max_duty: {}_i16 }})",
+            f(su.half_inv_natural_freq_sq_s2), f(su.loop_force_per_m_s), f(su.pendulum_moment_kg_m), f(su.gravity_pull_n),
+            f(su.energy_target), f(su.energy_gain_m_s), f(su.pump_speed_m_s), f(su.cart_band_m), f(su.cart_gain_per_s), f(su.wall_gain_per_s),
+            f(su.catch_window_rad), f(su.catch_energy_band), su.catch_grace_us, su.max_duty),
+    });
     s.push('}');
     s
 }
@@ -228,7 +237,7 @@ mod tests {
         let text = config_rust_expr(&c);
         // Debug lists every field; each must appear once as `name:`.
         let debug = format!("{c:?}");
-        for name in ["cart_encoder", "pendulum_encoder", "pulley_radius_m", "actuator_c_m_s2_per_v", "actuator_d_per_s", "cart_mass_kg", "supply_v", "pwm_max", "duty_cap", "control_period_s", "force_limit_n", "half_travel_m", "kill_margin_m", "kill_angle_rad", "lift_window_rad", "still_band_rad", "still_samples", "still_sample_period_us", "homing_duty", "centring_duty", "jog_duty", "jog_duration_us", "velocity_estimator", "gains"] {
+        for name in ["cart_encoder", "pendulum_encoder", "pulley_radius_m", "actuator_c_m_s2_per_v", "actuator_d_per_s", "cart_mass_kg", "supply_v", "pwm_max", "duty_cap", "control_period_s", "force_limit_n", "half_travel_m", "kill_margin_m", "kill_angle_rad", "lift_window_rad", "still_band_rad", "still_samples", "still_sample_period_us", "homing_duty", "centring_duty", "jog_duty", "jog_duration_us", "velocity_estimator", "gains", "swing_up"] {
             assert!(debug.contains(&format!("{name}:")), "{name} is not a field any more");
             assert_eq!(text.matches(&format!("\n    {name}: ")).count(), 1, "{name} in\n{text}");
         }
