@@ -5,6 +5,11 @@
 #   startup.elf     the firmware as flashed (starts in Homing)
 #   balance.elf     `start-running`: starts in Running, for balance scenarios
 #   wrong-sign.elf  `start-running` with K negated: the PIL suite must catch it
+#   swingup.elf     `swing-up`: as flashed, with the seed's swing-up
+#                   (model/rigs/seed/gains-swingup.toml) instead of a hand
+#   swingup-flipped.elf, swingup-low.elf  the same with the energy gain's
+#                   sign flipped / the energy target 30 % low: the PIL suite
+#                   must catch both
 # Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -30,3 +35,14 @@ awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n 
   "$here/../model/rigs/seed/gains.toml" > "$neg"
 grep -q '^k = \[-9' "$neg" || { echo "build-pil: could not negate K in $neg" >&2; exit 1; }
 build wrong-sign start-running FIRMWARE_GAINS="$neg"
+# The swing-up firmware, and two wrong ones made from its gains file.
+swing="$here/../model/rigs/seed/gains-swingup.toml"
+build swingup swing-up FIRMWARE_GAINS="$swing"
+flipped="$out/swingup-flipped-gains.toml"
+awk '/^energy_gain_m_s = / { print "energy_gain_m_s = " (-$3); next } { print }' "$swing" > "$flipped"
+grep -q '^energy_gain_m_s = -' "$flipped" || { echo "build-pil: could not flip the energy gain in $flipped" >&2; exit 1; }
+build swingup-flipped swing-up FIRMWARE_GAINS="$flipped"
+low="$out/swingup-low-gains.toml"
+awk '/^energy_target = / { print "energy_target = " (0.7 * $3); next } { print }' "$swing" > "$low"
+grep -q '^energy_target = 1.4' "$low" || { echo "build-pil: could not lower the energy target in $low" >&2; exit 1; }
+build swingup-low swing-up FIRMWARE_GAINS="$low"

@@ -16,11 +16,15 @@
 //!   max(rig.toml's control.latency_s, 400 µs);
 //! - `FIRMWARE_SIM_CYCLES`: control cycles before a `sim` build halts
 //!   (default 1500 = 3 s at 2 ms).
+//!
+//! With the cargo feature `swing-up` the gains file must hold a
+//! `[swing_up]` table: it is mapped with `controllers::design::
+//! swing_up_config`, the twin's mapping, into `CONFIG.swing_up`.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use controllers::design::{EstimatorChoice, GainsChoice, config_rust_expr, controller_config, resolve_gains};
+use controllers::design::{EstimatorChoice, GainsChoice, config_rust_expr, controller_config, resolve_gains, swing_up_config};
 use controllers::firmware::GainsHash;
 use model::Rig;
 
@@ -93,8 +97,14 @@ fn main() {
         println!("cargo:warning={gains_path}: a continuous-time gain, flashed for the {period_s} s loop");
     }
 
-    let config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
+    let mut config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
         .unwrap_or_else(|e| fail(format!("{}: {e}", rig_dir.display())));
+    if std::env::var_os("CARGO_FEATURE_SWING_UP").is_some() {
+        let params = gains.swing_up.unwrap_or_else(|| fail(format!(
+            "{gains_path}: the swing-up feature needs a gains file with a [swing_up] table (twin swingup --out FILE); set FIRMWARE_GAINS")));
+        config.swing_up = Some(swing_up_config(&rig, &params, &config).unwrap_or_else(|p| fail(format!(
+            "{gains_path}: invalid `swing_up.{}` for rig '{}': {}", p.key, rig.id, p.message))));
+    }
 
     // Timer1 runs at the CPU clock; one PWM period is one control period, so
     // it must be a whole number of cycles that fits the 16-bit counter.
@@ -114,14 +124,17 @@ fn main() {
     // telemetry encoding runs after the duty is written and does not count.
     // A step that overran the lead would apply its duty one period late.
     let rig_latency_us = (hardware.control.latency_s.value * 1e6).round();
+    // The swing-up's step is longer: it needs a longer lead (the contract's
+    // SWING_UP_LEAD_US, which the twin applies to swing-up runs too).
+    let step_room_us = if config.swing_up.is_some() { STEP_ROOM_US.max(f64::from(controllers::firmware::SWING_UP_LEAD_US)) } else { STEP_ROOM_US };
     let lead_us = match std::env::var("FIRMWARE_LATENCY_US") {
         Ok(v) => v.parse::<f64>().ok().filter(|x| x.fract() == 0.0)
             .unwrap_or_else(|| fail(format!("FIRMWARE_LATENCY_US = {v:?}: expected whole microseconds"))),
         Err(_) => {
-            if rig_latency_us < STEP_ROOM_US {
-                println!("cargo:warning=rig.toml control.latency_s = {} s is shorter than the control step needs; the firmware samples {STEP_ROOM_US} µs before the duty takes effect (header latency_us); model that latency in the twin", hardware.control.latency_s.value);
+            if rig_latency_us < step_room_us {
+                println!("cargo:warning=rig.toml control.latency_s = {} s is shorter than the control step needs; the firmware samples {step_room_us} µs before the duty takes effect (header latency_us); model that latency in the twin", hardware.control.latency_s.value);
             }
-            rig_latency_us.max(STEP_ROOM_US)
+            rig_latency_us.max(step_room_us)
         }
     };
     let lead_cycles = lead_us * 16.0;

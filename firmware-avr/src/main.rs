@@ -51,6 +51,13 @@ fn panic(_info: &PanicInfo) -> ! {
     halt();
 }
 
+/// The mode `new_controller` starts in, for the header (known without
+/// building a Controller in `main`'s frame).
+#[cfg(not(any(feature = "bench-running", feature = "start-running")))]
+const START_MODE: controllers::Mode = controllers::Mode::Homing;
+#[cfg(any(feature = "bench-running", feature = "start-running"))]
+const START_MODE: controllers::Mode = controllers::Mode::Running;
+
 #[cfg(not(any(feature = "bench-running", feature = "start-running")))]
 fn new_controller() -> Controller {
     Controller::new(CONFIG)
@@ -75,6 +82,7 @@ fn send_header(reset_flags: u8, start: controllers::Mode) {
         latency_us: LATENCY_US,
         baud: BAUD,
         start_mode: start,
+        swing_up: CONFIG.swing_up.is_some(),
         reset_flags,
     };
     if let Some(n) = telemetry::encode_header(&header, &mut buf) {
@@ -96,11 +104,25 @@ fn main() -> ! {
     uart::init(&dp.USART0);
     encoders::init_interrupts(&dp.EXINT);
 
+    // The header first, from a frame of its own: its 320-byte buffer and
+    // the control loop's frame (the Controller) are never on the stack
+    // together. Summed, they met .bss in the swing-up build (the firmware
+    // sent its header and nothing after it in simavr).
+    send_header(reset_flags, START_MODE);
+    control_loop(&dp.TC1)
+}
+
+/// The control loop, in its own frame (see `main`).
+#[inline(never)]
+fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
     let mut controller = new_controller();
-    send_header(reset_flags, controller.mode());
+    if controller.mode() != START_MODE {
+        // The header said otherwise: never run a firmware that lies.
+        panic!();
+    }
     // SAFETY: every shared value is initialised; handlers are in place.
     unsafe { interrupt::enable() };
-    timer::start(&dp.TC1);
+    timer::start(tc1);
 
     let mut seq: u32 = 0;
     let mut dropped: u32 = 0;
