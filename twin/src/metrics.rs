@@ -35,6 +35,16 @@ pub struct Metrics {
     pub end_s: f64,
     pub final_theta_rad: f64,
     pub final_x_m: f64,
+    /// max |x| over the whole run up to the kill, swinging up included.
+    pub track_used_m: f64,
+    /// How many times balancing started (a swing-up that loses its catch
+    /// catches again).
+    pub catches: u32,
+    /// When the latest catch was (the start of balancing for `lqr`).
+    pub last_catch_s: Option<f64>,
+    /// Time at the duty cap while swinging up, s.
+    pub swing_saturated_s: f64,
+    was_balancing: bool,
 }
 
 impl Metrics {
@@ -56,6 +66,11 @@ impl Metrics {
             end_s: 0.0,
             final_theta_rad: 0.0,
             final_x_m: 0.0,
+            track_used_m: 0.0,
+            catches: 0,
+            last_catch_s: None,
+            swing_saturated_s: 0.0,
+            was_balancing: false,
         }
     }
 
@@ -76,6 +91,17 @@ impl Metrics {
             self.killed_at_s = Some(s.t_s);
             self.kill_reason = Some(reason.to_string());
         }
+        if self.killed_at_s.is_none() {
+            self.track_used_m = self.track_used_m.max(s.state.x_m.abs());
+            if s.balancing && !self.was_balancing {
+                self.catches += 1;
+                self.last_catch_s = Some(s.t_s - dt_s);
+            }
+            self.was_balancing = s.balancing;
+            if !s.balancing && s.saturated {
+                self.swing_saturated_s += dt_s;
+            }
+        }
         if !s.balancing || self.killed_at_s.is_some() {
             return;
         }
@@ -89,6 +115,15 @@ impl Metrics {
         }
         if theta.abs() > self.band_theta_rad || (st.x_m - self.x_ref_m).abs() > self.band_x_m {
             self.last_outside_s = Some(s.t_s);
+        }
+    }
+
+    /// How long the run balanced after its latest catch without a kill or
+    /// a lost catch, up to the end; 0 if it is not balancing at the end.
+    pub fn balanced_to_end_s(&self) -> f64 {
+        match (self.last_catch_s, self.killed_at_s) {
+            (Some(t), None) if self.was_balancing => self.end_s - t,
+            _ => 0.0,
         }
     }
 
@@ -156,6 +191,13 @@ pub fn evaluate(c: &Criteria, m: &Metrics) -> Vec<CriterionResult> {
     }
     if let Some(limit) = c.running_by_s {
         push("running_by_s", m.balancing_from_s.is_some_and(|t| t <= limit), json!(m.balancing_from_s), json!(limit));
+    }
+    if let Some(limit) = c.balanced_for_s {
+        let held = m.balanced_to_end_s();
+        push("balanced_for_s", held >= limit, json!(held), json!(limit));
+    }
+    if let Some(limit) = c.max_track_used_m {
+        push("max_track_used_m", m.track_used_m <= limit, json!(m.track_used_m), json!(limit));
     }
     out
 }

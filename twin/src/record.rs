@@ -16,6 +16,7 @@
 //! | `plots/force/*` | force (N) and PWM duty (counts) |
 //! | `plots/motor/*` | motor current and voltage |
 //! | `plots/encoders/*` | both encoder counts |
+//! | `plots/energy/*` | the pendulum's energy (true state, the world's rig) and the swing-up's target, units of m·g·l above hanging at rest (upright at rest is 2) |
 //! | `plots/mode` | the controller mode as a number (see `MODE_CODES`) |
 //! | `events` | mode transitions, kills, disturbances as text |
 //!
@@ -41,13 +42,14 @@ const FLUSH_ROWS: usize = 2000;
 const ARROW_M_PER_N: f64 = 0.03;
 
 /// Numeric codes of the modes in `plots/mode`.
-pub const MODE_CODES: [(&str, f64); 8] = [
+pub const MODE_CODES: [(&str, f64); 9] = [
     ("off", -1.0),
     ("homing", 0.0),
     ("backing_off", 1.0),
     ("centring", 2.0),
     ("waiting_still", 3.0),
     ("waiting_lift", 4.0),
+    ("swinging_up", 4.5),
     ("running", 5.0),
     ("killed", 6.0),
 ];
@@ -78,6 +80,10 @@ pub struct Recorder {
     error: Option<String>,
     /// The file written, or the viewer streamed to, for errors.
     target: PathBuf,
+    /// J / (2·m·g·l) of the world's pendulum: θ̇² into energy.
+    energy_per_rate_sq: f64,
+    /// The swing-up's energy target, when the run swings up.
+    energy_target: Option<f64>,
 }
 
 fn rgba8(c: Option<[f32; 4]>, fallback: [u8; 4]) -> rerun::Color {
@@ -112,6 +118,7 @@ pub fn blueprint() -> Blueprint {
             TimeSeriesView::new("position x [m], ẋ [m/s]").with_origin("/plots/position").into(),
             TimeSeriesView::new("force [N] and duty [counts]").with_origin("/plots/force").into(),
             TimeSeriesView::new("motor current [A], voltage [V]").with_origin("/plots/motor").into(),
+            TimeSeriesView::new("pendulum energy [m·g·l above hanging] and target").with_origin("/plots/energy").into(),
             TimeSeriesView::new("mode").with_origin("/plots/mode").into(),
         ])
         .into(),
@@ -151,9 +158,22 @@ impl Recorder {
             switch_box: None,
             error: None,
             target,
+            energy_per_rate_sq: {
+                let p = rig.plant();
+                let pivot_inertia = p.inertia_com_kg_m2 + p.pendulum_mass_kg * p.com_distance_m * p.com_distance_m;
+                pivot_inertia / (2.0 * p.pendulum_mass_kg * p.gravity_m_s2 * p.com_distance_m)
+            },
+            energy_target: None,
         };
         r.log_rig(rig)?;
         Ok(r)
+    }
+
+    /// Logs the swing-up's energy target beside the energy (a run that
+    /// swings up: `setup.config`'s swing-up).
+    pub fn with_energy_target(mut self, target: Option<f64>) -> Recorder {
+        self.energy_target = target;
+        self
     }
 
     fn log_shapes(&self, entity: &str, shapes: &[Shape2], depth_m: f32, fallback: [u8; 4]) -> Result<(), String> {
@@ -372,6 +392,11 @@ impl Observer for Recorder {
         self.push_scalar("plots/motor/voltage", s.voltage_v);
         self.push_scalar("plots/encoders/cart_counts", s.cart_counts as f64);
         self.push_scalar("plots/encoders/pendulum_counts", s.pendulum_counts as f64);
+        let energy = st.theta_dot_rad_s * st.theta_dot_rad_s * self.energy_per_rate_sq + 1.0 + st.theta_rad.cos();
+        self.push_scalar("plots/energy/energy", energy);
+        if let Some(t) = self.energy_target {
+            self.push_scalar("plots/energy/target", t);
+        }
         self.push_scalar("plots/mode", mode_code(crate::output::mode_name(s)));
         if self.cols.t.len() >= FLUSH_ROWS
             && let Err(e) = self.flush_columns()

@@ -56,7 +56,7 @@ pub fn probe_firmware(elfs: &[PathBuf]) -> Result<Vec<FirmwareElf>, TwinError> {
     let mut out: Vec<FirmwareElf> = Vec::new();
     for elf in elfs {
         let header = crate::board::pil::read_header(elf)?;
-        let start = StartMode::of(header.start_mode)
+        let start = StartMode::of(header.start_mode, header.swing_up)
             .ok_or_else(|| TwinError::Input(format!("{}: starts in {}: expected a firmware that starts in HOMING or RUNNING", elf.display(), header.start_mode.as_str())))?;
         if let Some(other) = out.iter().find(|f| f.start == start) {
             return Err(TwinError::Input(format!("{}: starts in {}, as {} does: give one ELF per start mode", elf.display(), start.as_str(), other.path.display())));
@@ -100,13 +100,14 @@ fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
                 Verdict::Skipped(match needs.start {
                     StartMode::Running => "balances from t = 0: needs a firmware that starts in RUNNING (start-running, balance.elf)".to_string(),
                     StartMode::Homing => "runs the start-up sequence: needs the firmware as flashed (starts in HOMING, startup.elf)".to_string(),
+                    StartMode::SwingUp => "runs the start-up sequence and the swing-up: needs the firmware built with it (feature swing-up, swingup.elf)".to_string(),
                 })
             })?;
-            needs.check(elf.start.mode(), elf.gains).map_err(|why| Verdict::Skipped(format!("{}: {why}", elf.path.display())))?;
+            needs.check(elf.start.mode(), elf.start.swings_up(), elf.gains).map_err(|why| Verdict::Skipped(format!("{}: {why}", elf.path.display())))?;
             setup = setup.with_firmware(&elf.path).map_err(|e| Verdict::Skipped(e.to_string()))?;
         }
         let mut recorder = match o.rrd_dir {
-            Some(d) => Some(Recorder::create(&d.join(format!("{name}.rrd")), &setup.rig, &scenario.name, setup.record_every()).map_err(Verdict::Error)?),
+            Some(d) => Some(Recorder::create(&d.join(format!("{name}.rrd")), &setup.rig, &scenario.name, setup.record_every()).map_err(Verdict::Error)?.with_energy_target(setup.energy_target())),
             None => None,
         };
         let outcome = {

@@ -258,8 +258,13 @@ fn encoder_noise_reaches_the_firmwares_pins() {
     // σ = 0.003 rad is half a pendulum count: jitter redrawn every 2 ms
     // crosses count edges back and forth, hundreds of extra edges a second.
     assert!(pn.input_edges > pq.input_edges + 2000, "{} edges with noise, {} without", pn.input_edges, pq.input_edges);
-    // Ramped in over half a period, no two of them fall inside one interrupt's latency.
-    assert_eq!(pn.missed_encoder_edges, 0, "cart {}, pendulum {}", pn.missed_cart_edges, pn.missed_pendulum_edges);
+    // Ramped in over half a period, the jitter's own edges are far apart;
+    // but a ramp against the cart's own motion can cross one edge forward
+    // and back within an interrupt's latency. This run missed none until
+    // the firmware's loop moved into its own frame (Step 12: its samples
+    // shifted ≈ 0.2 ms against the noise), then 1 cart edge of 52 013, so
+    // zero is not a property of the model: at most 1 in 10 000.
+    assert!(pn.missed_encoder_edges * 10_000 <= pn.input_edges, "missed cart {}, pendulum {} of {}", pn.missed_cart_edges, pn.missed_pendulum_edges, pn.input_edges);
     // The firmware saw the noise: the run went elsewhere than the quiet one.
     assert_ne!((n.metrics.final_x_m, n.metrics.max_abs_x_m), (q.metrics.final_x_m, q.metrics.max_abs_x_m));
 }

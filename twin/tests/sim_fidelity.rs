@@ -94,3 +94,49 @@ fn a_free_swing_about_hanging_on_rapier_tracks_the_analytic_plant() {
     assert!(dth < 1e-2, "Δθ = {dth:.3e} rad");
     assert!(dth > 1e-6);
 }
+
+/// The swing-up (scenarios/swing-up.toml, friction off so both plants are
+/// the same mechanism): the rapier run's own force sequence, replayed step
+/// by step into the RK4 reference from the same start, must stay within
+/// 1e-2 rad of the rapier trajectory until the catch on the scenario's own
+/// grid. This is the large-angle case the first-order rapier step is
+/// weakest at: at the default 1 ms × 4 it reaches 1.2e-2 rad, so the
+/// swing-up scenarios and campaigns step at 0.5 ms.
+#[test]
+fn the_swing_up_on_rapier_tracks_the_reference_until_the_catch() {
+    use twin::plant::{AnalyticPlant, Plant, PlantInput};
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let path = dir.join("swing-up.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let rig = Rig::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../model/rigs/seed")).unwrap();
+    let own_dt = Scenario::parse(&path, &text).unwrap().plant.physics_dt_s.expect("the swing-up scenario sets its physics step");
+    let mut rows = Vec::new();
+    for dt in [0.001, 0.0005, 0.00025] {
+        let mut sc = Scenario::parse(&path, &text).unwrap();
+        sc.plant.friction = false;
+        sc.plant.physics_dt_s = Some(dt);
+        let setup = SimSetup::prepare(&sc, &path, &rig, None).unwrap();
+        let mut trace = Trace::default();
+        let out = sim::run(&setup, &mut [&mut trace]).unwrap();
+        let caught = out.metrics.balancing_from_s.expect("the swing-up caught the pendulum");
+        // The rotor's inertia rides on the cart in both plants.
+        let rotor = twin::actuator::Actuator::from_rig(&setup.rig, twin::actuator::ActuatorKind::DcMotor).unwrap().reflected_inertia_kg();
+        let mut reference = AnalyticPlant::from_rig(&setup.rig, false, rotor, 1e-5);
+        let i = &sc.initial;
+        reference.set_state(&model::State { theta_rad: i.theta_rad, theta_dot_rad_s: i.theta_dot_rad_s, x_m: i.x_m, x_dot_m_s: i.x_dot_m_s });
+        let mut worst = 0.0f64;
+        for s in &trace.0 {
+            reference.step(&PlantInput { cart_force_n: s.force_n, cart_disturbance_n: s.disturbance_n, pendulum_torque_n_m: s.hand_torque_n_m }, s.dt_s);
+            if s.t_s > caught {
+                break;
+            }
+            worst = worst.max((reference.state().theta_rad - s.state.theta_rad).abs());
+        }
+        println!("swing-up, friction off, physics {} ms × {}: caught at {caught:.3} s; max |Δθ| to the reference until the catch {worst:.3e} rad", dt * 1e3, setup.solver_iterations);
+        rows.push((dt, worst));
+    }
+    let own = rows.iter().find(|(dt, _)| *dt == own_dt).expect("the scenario's step is one of the rows");
+    assert!(own.1 <= 1e-2, "{rows:?}");
+    // The error is the integrator's: first order, it halves with the step.
+    assert!(rows[1].1 < 0.7 * rows[0].1 && rows[2].1 < 0.7 * rows[1].1, "{rows:?}");
+}

@@ -31,6 +31,8 @@ pub struct SilBoard {
     next: usize,
     latency_ns: u64,
     duty_cap: i16,
+    /// The swing-up's own cap (its `max_duty`), the duty cap without one.
+    swing_cap: i16,
     /// Added to the world's counts (a controller taken over mid-run reads
     /// the counters the recording had).
     count_offset: (i32, i32),
@@ -40,7 +42,8 @@ impl SilBoard {
     /// The controller as it is, sampling on `schedule`.
     pub fn new(controller: Controller, schedule: TickSchedule, latency_ns: u64) -> SilBoard {
         let duty_cap = controller.config().duty_cap;
-        SilBoard { controller, schedule, next: 0, latency_ns, duty_cap, count_offset: (0, 0) }
+        let swing_cap = controller.config().swing_up.as_ref().map_or(duty_cap, |s| s.max_duty.min(duty_cap));
+        SilBoard { controller, schedule, next: 0, latency_ns, duty_cap, swing_cap, count_offset: (0, 0) }
     }
 
     /// Power-up: the controller starts in Homing, as the firmware does.
@@ -52,6 +55,12 @@ impl SilBoard {
     /// `zero_counts` (cart, pendulum).
     pub fn running(config: ControllerConfig, zero_counts: (i32, i32), schedule: TickSchedule, latency_ns: u64) -> SilBoard {
         SilBoard::new(Controller::new_running(config, zero_counts.0, zero_counts.1), schedule, latency_ns)
+    }
+
+    /// Pumping at once (`Controller::new_swinging`): x = 0 and θ = 0
+    /// (upright) at `zero_counts` (cart, pendulum).
+    pub fn swinging(config: ControllerConfig, zero_counts: (i32, i32), schedule: TickSchedule, latency_ns: u64) -> SilBoard {
+        SilBoard::new(Controller::new_swinging(config, zero_counts.0, zero_counts.1), schedule, latency_ns)
     }
 
     /// Reads the world's counts shifted by `offset` (cart, pendulum).
@@ -103,7 +112,11 @@ impl Board for SilBoard {
                 mode: Some(step.mode),
                 duty: step.duty,
                 force_n: step.force_n as f64,
-                saturated: step.mode == Mode::Running && step.duty.abs() >= self.duty_cap,
+                saturated: match step.mode {
+                    Mode::Running => step.duty.abs() >= self.duty_cap,
+                    Mode::SwingingUp => step.duty.abs() >= self.swing_cap,
+                    _ => false,
+                },
                 estimate: Some(step.estimate),
                 readings: Some(SensorReadings { cart_counts: inputs.cart_counts, pendulum_counts: inputs.pendulum_counts, limit_switch_pressed: inputs.limit_switch_pressed }),
                 state: Some(state),

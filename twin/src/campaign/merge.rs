@@ -20,7 +20,7 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
         return Err(TwinError::Input("no shard reports to merge".into()));
     };
     for (f, p) in files.iter().zip(&parts) {
-        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint || p.firmware != first.firmware {
+        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint || p.firmware != first.firmware || p.swing_up != first.swing_up {
             return Err(TwinError::Input(format!(
                 "{}: a shard of another campaign (seed, runs, gains, limits, rig or firmware differ from {})",
                 f.display(),
@@ -51,6 +51,7 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
         limits: first.limits,
         rules: first.rules,
         firmware: first.firmware.as_ref().map(PathBuf::from),
+        swing_up: first.swing_up,
     };
     Ok(campaign.report(None, records, wall))
 }

@@ -15,6 +15,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use controllers::design::SwingUpParams;
 use controllers::firmware::{FirmwareNeeds, GainsHash, StartMode};
 use model::Rig;
 use model::params::Sampling;
@@ -30,6 +31,7 @@ mod outputs;
 mod report;
 mod runner;
 mod sweep;
+pub mod swing_search;
 
 pub use merge::merge;
 pub use outputs::write_outputs;
@@ -50,12 +52,15 @@ pub struct Campaign {
     pub rules: VerdictRules,
     /// Processor in the loop: every run on this firmware ELF in simavr.
     pub firmware: Option<std::path::PathBuf>,
+    /// A swing-up campaign: every run starts hanging and pumps with these
+    /// parameters, then balances with K (absent: balance runs).
+    pub swing_up: Option<SwingUpParams>,
 }
 
 impl Campaign {
     /// The scenario of run `index`.
     pub fn scenario(&self, index: u64) -> Result<Scenario, TwinError> {
-        sample_scenario(&self.rig, self.k, self.seed, index, &self.limits)
+        sample_scenario(&self.rig, self.k, self.swing_up.as_ref(), self.seed, index, &self.limits)
     }
 
     /// Run `index`, from its scenario to its record.
@@ -69,7 +74,7 @@ impl Campaign {
         let Some(elf) = &self.firmware else { return Ok(()) };
         let header = crate::board::pil::read_header(elf)?;
         let needs = FirmwareNeeds { start: StartMode::Running, gains: Some(GainsHash::of(&self.k.map(|v| v as f32))) };
-        needs.check(header.start_mode, header.gains_hash).map_err(|why| {
+        needs.check(header.start_mode, header.swing_up, header.gains_hash).map_err(|why| {
             TwinError::Input(format!("{}: {why} (a campaign samples balance runs with the K under validation, {})", elf.display(), self.gains_source))
         })
     }
@@ -99,6 +104,15 @@ pub struct CampaignLimits {
     /// Pass criteria of every run.
     pub max_abs_x_m: f64,
     pub max_abs_theta_rad: f64,
+    /// Swing-up runs: caught by this time...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub catch_by_s: Option<f64>,
+    /// ...and balancing for at least this long at the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub balanced_for_s: Option<f64>,
+    /// The physics step of every run (absent: the default grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics_dt_s: Option<f64>,
 }
 
 impl Default for CampaignLimits {
@@ -116,6 +130,9 @@ impl Default for CampaignLimits {
             tap_to_s: 8.0,
             max_abs_x_m: 0.30,
             max_abs_theta_rad: 0.25,
+            catch_by_s: None,
+            balanced_for_s: None,
+            physics_dt_s: None,
         }
     }
 }
@@ -136,7 +153,44 @@ impl CampaignLimits {
         }
         l
     }
+
+    /// A swing-up campaign's defaults for `rig`: from near hanging at rest
+    /// (θ within ±0.05 rad of hanging, |θ̇| ≤ 0.1 rad/s, |x| ≤ 5 cm), the
+    /// catch within [`SWING_UP_CATCH_BY_S`], then [`SWING_UP_BALANCE_S`] of
+    /// balancing without a kill, |x| inside the balance limit. No tap: the
+    /// question is whether it comes up, and stays up.
+    pub fn swing_up_for_rig(rig: &Rig) -> CampaignLimits {
+        CampaignLimits {
+            duration_s: SWING_UP_CATCH_BY_S + SWING_UP_BALANCE_S,
+            initial_theta_rad: 0.05,
+            initial_theta_dot_rad_s: 0.1,
+            initial_x_m: 0.05,
+            initial_x_dot_m_s: 0.02,
+            tap_n_s: 0.0,
+            max_abs_theta_rad: rig.hardware.as_ref().map_or(0.25, |h| h.safety.kill_angle_rad.value),
+            catch_by_s: Some(SWING_UP_CATCH_BY_S),
+            balanced_for_s: Some(SWING_UP_BALANCE_S),
+            physics_dt_s: Some(SWING_UP_PHYSICS_DT_S),
+            ..CampaignLimits::for_rig(rig)
+        }
+    }
 }
+
+/// The physics step of swing-up runs: before the seed's catch the rapier
+/// plant drifts 3.1e-2 rad from the RK4 reference at the default 1 ms,
+/// 1.6e-2 at 0.5 ms and 7.7e-3 at 0.25 ms (first order;
+/// twin/tests/sim_fidelity.rs, docs/swing-up.md).
+pub const SWING_UP_PHYSICS_DT_S: f64 = 0.00025;
+
+/// The physics step `twin swingup` searches on: twice as fast, the error
+/// still well inside the design's margins; its check and the validation
+/// run at [`SWING_UP_PHYSICS_DT_S`].
+pub const SWING_UP_SEARCH_PHYSICS_DT_S: f64 = 0.0005;
+
+/// A swing-up run must catch within this time, s.
+pub const SWING_UP_CATCH_BY_S: f64 = 15.0;
+/// ...and then balance this long, s (the "balanced for 10 s").
+pub const SWING_UP_BALANCE_S: f64 = 10.0;
 
 /// One run's outcome, as kept in the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,10 +205,19 @@ pub struct RunRecord {
     pub time_in_saturation_s: f64,
     /// The criteria it failed.
     pub failed: Vec<String>,
+    /// Swing-up runs: when the (first) catch came, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_to_catch_s: Option<f64>,
+    /// Swing-up runs: max |x| over the whole run, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track_used_m: Option<f64>,
+    /// Swing-up runs: how many catches (more than one: a catch was lost).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub catches: Option<u32>,
 }
 
 /// The scenario of run `index`: everything drawn from (seed, index).
-pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, TwinError> {
+pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>, seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, TwinError> {
     // Sample around the rig as measured: that is the best estimate of the
     // real plant. Identified values (with standard errors) are drawn
     // jointly from their own uncertainty (model::spread), the rest within
@@ -198,9 +261,14 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
         }
     }
     let period = h.control.period_s.value + rng.uniform(-h.control.period_s.tol, h.control.period_s.tol);
-    let latency = (h.control.latency_s.value + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
+    // A swing-up firmware samples at its own lead: the same spread about it.
+    let nominal_latency = if swing_up.is_some() { h.control.latency_s.value.max(crate::sim::swing_up_lead_s()) } else { h.control.latency_s.value };
+    let latency = (nominal_latency + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
+    // A swing-up starts about hanging (θ = π from upright); the draws are
+    // the same as a balance run's, in the same order.
+    let theta_about = if swing_up.is_some() { std::f64::consts::PI } else { 0.0 };
     let initial = Initial {
-        theta_rad: rng.uniform(-lim.initial_theta_rad, lim.initial_theta_rad),
+        theta_rad: theta_about + rng.uniform(-lim.initial_theta_rad, lim.initial_theta_rad),
         theta_dot_rad_s: rng.uniform(-lim.initial_theta_dot_rad_s, lim.initial_theta_dot_rad_s),
         x_m: rng.uniform(-lim.initial_x_m, lim.initial_x_m),
         x_dot_m_s: rng.uniform(-lim.initial_x_dot_m_s, lim.initial_x_dot_m_s),
@@ -212,21 +280,35 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], seed: u64, index: u64, lim: &Camp
         seed: rng.next_u64(),
     };
     let tap = Disturbance::PendulumImpulse { at_s: rng.uniform(lim.tap_from_s, lim.tap_to_s), impulse_n_s: rng.uniform(-lim.tap_n_s, lim.tap_n_s) };
+    let (kind, what) = match swing_up {
+        Some(_) => (ControllerKind::SwingUp, "from near hanging, the swing-up, the catch and balancing"),
+        None => (ControllerKind::Lqr, "and a tap"),
+    };
     Ok(Scenario {
         name: format!("campaign seed {seed} run {index}"),
-        description: "a Monte Carlo sample of `twin validate`: the rig's parameters within their tolerances, the initial state, sensor noise, loop timing and a tap".to_string(),
+        description: format!("a Monte Carlo sample of `twin validate`: the rig's parameters within their tolerances, the initial state, sensor noise, loop timing {what}"),
         duration_s: lim.duration_s,
         initial,
-        plant: PlantSpec { actuator: ActuatorKind::Motor, friction: true, ..PlantSpec::default() },
-        controller: ControllerSpec { kind: ControllerKind::Lqr, k: Some(k), gains: None, period_s: Some(period), latency_s: Some(latency), ..ControllerSpec::default() },
+        plant: PlantSpec { actuator: ActuatorKind::Motor, friction: true, physics_dt_s: lim.physics_dt_s, ..PlantSpec::default() },
+        controller: ControllerSpec {
+            kind,
+            k: Some(k),
+            gains: None,
+            period_s: Some(period),
+            latency_s: Some(latency),
+            swing_up_gains: swing_up.copied(),
+            ..ControllerSpec::default()
+        },
         sensors,
-        disturbances: vec![tap],
+        disturbances: if lim.tap_n_s > 0.0 { vec![tap] } else { Vec::new() },
         hand: None,
         overrides,
         criteria: Criteria {
             must_not_be_killed: Some(true),
             max_abs_x_m: Some(lim.max_abs_x_m),
             max_abs_theta_rad: Some(lim.max_abs_theta_rad),
+            running_by_s: lim.catch_by_s,
+            balanced_for_s: lim.balanced_for_s,
             ..Criteria::default()
         },
         output: OutputSpec::default(),
@@ -243,6 +325,7 @@ pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) ->
     }
     let o = sim::run(&setup, &mut [])?;
     let m = &o.metrics;
+    let swings_up = sc.controller.kind == ControllerKind::SwingUp;
     Ok(RunRecord {
         index,
         pass: o.pass,
@@ -253,6 +336,9 @@ pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) ->
         max_abs_force_n: m.max_abs_force_n,
         time_in_saturation_s: m.saturated_s,
         failed: o.criteria.iter().filter(|c| !c.pass).map(|c| c.name.clone()).collect(),
+        time_to_catch_s: swings_up.then_some(m.balancing_from_s).flatten(),
+        track_used_m: swings_up.then_some(m.track_used_m),
+        catches: swings_up.then_some(m.catches),
     })
 }
 

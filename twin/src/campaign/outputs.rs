@@ -51,7 +51,7 @@ pub fn write_outputs(campaign: &Campaign, report: &Report, out: &Path, recording
             let sc = campaign.scenario(w.index)?;
             let setup = SimSetup::prepare(&sc, Path::new("worst"), &campaign.rig, None)?;
             let file = out.join(format!("worst-{:06}.rrd", w.index));
-            let mut recorder = Recorder::create(&file, &setup.rig, &sc.name, setup.record_every())?;
+            let mut recorder = Recorder::create(&file, &setup.rig, &sc.name, setup.record_every())?.with_energy_target(setup.energy_target());
             sim::run(&setup, &mut [&mut recorder])?;
             recorder.finish()?;
             written.push(file);

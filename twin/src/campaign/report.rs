@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 
+use controllers::design::SwingUpParams;
 use serde::{Deserialize, Serialize};
 
 use super::{Campaign, CampaignLimits, RunRecord};
@@ -84,6 +85,9 @@ pub struct Report {
     /// Processor in the loop: the firmware ELF every run ran on (absent: SIL).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub firmware: Option<String>,
+    /// A swing-up campaign's parameters (absent: balance runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_up: Option<SwingUpParams>,
     pub wall_time_s: f64,
 }
 
@@ -111,6 +115,11 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     distributions.insert("max_abs_theta_rad".to_string(), distribution(&col(&|r| Some(r.max_abs_theta_rad)), 20));
     distributions.insert("max_abs_force_n".to_string(), distribution(&col(&|r| Some(r.max_abs_force_n)), 20));
     distributions.insert("time_in_saturation_s".to_string(), distribution(&col(&|r| Some(r.time_in_saturation_s)), 20));
+    if campaign.swing_up.is_some() {
+        distributions.insert("time_to_catch_s".to_string(), distribution(&col(&|r| r.time_to_catch_s), 20));
+        distributions.insert("track_used_m".to_string(), distribution(&col(&|r| r.track_used_m), 20));
+        distributions.insert("catches".to_string(), distribution(&col(&|r| r.catches.map(f64::from)), 20));
+    }
     let mut kill_reasons = BTreeMap::new();
     for r in &records {
         if let Some(k) = &r.kill_reason {
@@ -165,6 +174,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         verdict_reasons: reasons,
         records,
         firmware: campaign.firmware.as_ref().map(|p| p.display().to_string()),
+        swing_up: campaign.swing_up,
         wall_time_s,
     }
 }

@@ -108,6 +108,8 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
     let k4 = [k[0], k[1], k[2], k[3]];
 
     if let Some(path) = &args.out {
+        // A re-design keeps the swing-up already designed in the file.
+        let kept_swing_up = std::fs::read_to_string(path).ok().and_then(|t| GainsFile::from_toml_str(&t, &path.display().to_string()).ok()).and_then(|g| g.swing_up);
         let file = GainsFile {
             k: k4,
             method,
@@ -116,6 +118,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             r: args.r,
             designed_with: format!("twin lqr {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
+            swing_up: kept_swing_up,
         };
         let text = file.to_toml_string().map_err(|e| TwinError::io(path, e))?;
         let header = format!(

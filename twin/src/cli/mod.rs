@@ -11,6 +11,7 @@ pub mod lqr_cmd;
 pub mod model_cmd;
 pub mod run_cmd;
 pub mod suite_cmd;
+pub mod swingup_cmd;
 pub mod validate_cmd;
 
 #[derive(Parser, Debug)]
@@ -36,6 +37,10 @@ pub enum Command {
     /// Validate gains before flashing: a Monte Carlo campaign over the rig's
     /// tolerances, the loop's margins and a verdict (exit 0 safe, 1 not).
     Validate(validate_cmd::ValidateArgs),
+    /// Design the swing-up for a rig by a search over the twin (the rapier
+    /// plant, the real actuator, encoders and loop timing, the rig's
+    /// tolerances) and write it into the gains file.
+    Swingup(swingup_cmd::SwingUpArgs),
 }
 
 pub use crate::rig_choice::RigArgs;
@@ -47,5 +52,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, TwinError> {
         Command::Run(a) => run_cmd::run(&a),
         Command::Suite(a) => suite_cmd::run(&a),
         Command::Validate(a) => validate_cmd::run(&a),
+        Command::Swingup(a) => swingup_cmd::run(&a),
     }
 }

@@ -74,8 +74,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
         None => setup.record_every(),
     };
     let mut recorder = match (&args.rrd, args.spawn) {
-        (Some(p), _) => Some(Recorder::create(p, &setup.rig, &scenario.name, every)?),
-        (None, true) => Some(Recorder::spawn(&setup.rig, &scenario.name, every)?),
+        (Some(p), _) => Some(Recorder::create(p, &setup.rig, &scenario.name, every)?.with_energy_target(setup.energy_target())),
+        (None, true) => Some(Recorder::spawn(&setup.rig, &scenario.name, every)?.with_energy_target(setup.energy_target())),
         (None, false) => None,
     };
     let mut csv = match &args.csv {

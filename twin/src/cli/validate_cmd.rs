@@ -75,6 +75,10 @@ pub struct CampaignArgs {
     /// Processor-in-the-loop: validate a firmware ELF in simavr.
     #[arg(long, value_name = "ELF")]
     pub firmware: Option<PathBuf>,
+    /// Validate the swing-up: every run starts near hanging, pumps with the
+    /// gains file's [swing_up], must catch within 15 s and balance 10 s.
+    #[arg(long)]
+    pub swing_up: bool,
     /// Minimum pass rate for "safe to flash".
     #[arg(long, default_value_t = 0.99)]
     pub min_pass_rate: f64,
@@ -234,7 +238,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     if rig.hardware.is_none() {
         return Err(TwinError::Input(format!("rig '{}' has no hardware profile: a campaign samples within rig.toml's tolerances; use --rig DIR", rig.id)));
     }
-    let mut limits = CampaignLimits::for_rig(&rig);
+    let mut limits = if a.swing_up { CampaignLimits::swing_up_for_rig(&rig) } else { CampaignLimits::for_rig(&rig) };
     for (flag, v, slot) in [("--max-abs-x", a.max_abs_x, &mut limits.max_abs_x_m), ("--max-abs-theta", a.max_abs_theta, &mut limits.max_abs_theta_rad)] {
         if let Some(v) = v {
             if !(v.is_finite() && v > 0.0) {
@@ -252,7 +256,15 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     if let Some(w) = gains.warning() {
         eprintln!("{w}");
     }
-    let c = Campaign { rig, k: gains.k, gains_source: gains.source, seed: a.seed, runs: a.runs, limits, rules, firmware: a.firmware.clone() };
+    let swing_up = match (a.swing_up, gains.swing_up) {
+        (false, _) => None,
+        (true, Some(p)) => Some(p),
+        (true, None) => return Err(TwinError::Input(format!("--swing-up: {} has no [swing_up] table: design one with `twin swingup --out FILE`", gains.source))),
+    };
+    if swing_up.is_some() && (a.firmware.is_some() || a.sweep_q) {
+        return Err(TwinError::Input("--swing-up validates in SIL (each run starts pumping at t = 0, where no firmware starts); the firmware's swing-up runs in the PIL suite".into()));
+    }
+    let c = Campaign { rig, k: gains.k, gains_source: gains.source, seed: a.seed, runs: a.runs, limits, rules, firmware: a.firmware.clone(), swing_up };
     if a.sweep_q {
         print_sweep_header(&c, c.rig.hardware.as_ref().map_or(0.002, |h| h.control.period_s.value));
         let (rows, best) = campaign::sweep_q(&c, jobs, &|qt, qx| Box::new(Shown::new(&format!("qθ={qt} qx={qx}"), c.runs)), &mut print_sweep_row)?;
@@ -276,7 +288,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     let wall = start.elapsed().as_secs_f64();
     let r = c.report(a.shard, records, wall);
     print_report(&r);
-    let steps: f64 = r.records.len() as f64 * limits.duration_s / crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S;
+    let steps: f64 = r.records.len() as f64 * limits.duration_s / limits.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S);
     println!("  {:.1} s wall for {} runs: {:.0} runs/s, ≈{:.2e} physics steps/s", wall, r.records.len(), r.records.len() as f64 / wall, steps / wall);
     let written = campaign::write_outputs(&c, &r, &a.out, a.rrd)?;
     let failures: Vec<&PathBuf> = written.iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();

@@ -22,6 +22,11 @@ pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
         "max_abs_force_n": m.max_abs_force_n,
         "time_in_saturation_s": m.saturated_s,
         "balancing_from_s": m.balancing_from_s,
+        "track_used_m": m.track_used_m,
+        "catches": m.catches,
+        "last_catch_s": m.last_catch_s,
+        "balanced_to_end_s": m.balanced_to_end_s(),
+        "time_at_cap_swinging_s": m.swing_saturated_s,
         "killed": m.killed_at_s.is_some(),
         "killed_at_s": m.killed_at_s,
         "kill_reason": m.kill_reason,
@@ -68,6 +73,9 @@ pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
     println!("  balancing from {}", opt(m.balancing_from_s, "s"));
     println!("  settle time    {}", opt(m.settle_time_s(), "s"));
     println!("  max |x|        {:.4} m", m.max_abs_x_m);
+    if m.catches > 1 || m.track_used_m > m.max_abs_x_m {
+        println!("  track used     {:.4} m (whole run), {} catch(es), balanced {:.3} s to the end; {:.3} s at the duty cap swinging up", m.track_used_m, m.catches, m.balanced_to_end_s(), m.swing_saturated_s);
+    }
     println!("  max |θ|        {:.4} rad ({:.2}°)", m.max_abs_theta_rad, m.max_abs_theta_rad.to_degrees());
     println!("  max |F|        {:.4} N", m.max_abs_force_n);
     println!("  at the duty cap {:.3} s", m.saturated_s);
@@ -96,6 +104,9 @@ pub fn print_pil(p: &PilReport) {
         "  control step: mean {:.0} / max {} cycles in RUNNING (max {} overall); deadline {} cycles, missed {}",
         p.step_cycles_running_mean, p.step_cycles_running_max, p.step_cycles_max, p.deadline_cycles, p.missed_deadlines
     );
+    if p.step_cycles_swinging_max > 0 {
+        println!("  control step in SWINGING_UP: mean {:.0} / max {} cycles", p.step_cycles_swinging_mean, p.step_cycles_swinging_max);
+    }
     println!(
         "  sample jitter max {} µs; encoder IRQ latency INT0 max {} (mean {:.1}), INT1 max {} (mean {:.1}) cycles; {} of {} input edges missed (cart {}, pendulum {})",
         p.sample_jitter_max_us, p.int0_latency_max_cycles, p.int0_latency_mean_cycles, p.int1_latency_max_cycles, p.int1_latency_mean_cycles,

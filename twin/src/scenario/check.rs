@@ -100,8 +100,11 @@ impl Scenario {
         if !c.x_ref_m.is_finite() {
             return bad("controller.x_ref_m", "expected a finite set-point".to_string());
         }
-        if c.kind == ControllerKind::Supervisor && self.sensors.kind == SensorKind::Ideal {
+        if matches!(c.kind, ControllerKind::Supervisor | ControllerKind::SwingUp) && self.sensors.kind == SensorKind::Ideal {
             return bad("sensors.kind", "the supervisor needs encoders and the limit switch: expected \"encoders\"".to_string());
+        }
+        if c.swing_up && c.kind != ControllerKind::Supervisor {
+            return bad("controller.swing_up", "only with kind = \"supervisor\" (the start-up sequence, then the swing-up); kind = \"swing-up\" swings up from t = 0".to_string());
         }
         for (k, v) in [("sensors.theta_noise_rad", self.sensors.theta_noise_rad), ("sensors.x_noise_m", self.sensors.x_noise_m)] {
             if !(v.is_finite() && v >= 0.0) {
@@ -120,11 +123,14 @@ impl Scenario {
             }
         }
         if let Some(h) = &self.hand {
-            let ok = h.lift_start_s >= 0.0 && finite_pos(h.lift_duration_s) && h.release_s >= h.lift_start_s + h.lift_duration_s
+            // It lets go after the lift, or before it starts (a hand that
+            // only steadies the hanging pendulum, e.g. for a swing-up).
+            let lets_go = h.release_s >= h.lift_start_s + h.lift_duration_s || (h.release_s >= 0.0 && h.release_s <= h.lift_start_s);
+            let ok = h.lift_start_s >= 0.0 && finite_pos(h.lift_duration_s) && lets_go
                 && (h.direction == 1.0 || h.direction == -1.0) && finite_pos(h.stiffness_n_m_rad) && h.damping_n_m_s_rad >= 0.0
                 && h.end_offset_rad.is_finite();
             if !ok {
-                return bad("hand", "expected lift_start_s ≥ 0, lift_duration_s > 0, release_s ≥ lift end, direction ±1, stiffness > 0, damping ≥ 0".to_string());
+                return bad("hand", "expected lift_start_s ≥ 0, lift_duration_s > 0, release_s ≥ lift end (or ≤ lift_start_s: no lift), direction ±1, stiffness > 0, damping ≥ 0".to_string());
             }
         }
         for (k, v) in &self.overrides {
@@ -141,6 +147,8 @@ impl Scenario {
             ("criteria.max_abs_theta_rad", cr.max_abs_theta_rad),
             ("criteria.max_abs_force_n", cr.max_abs_force_n),
             ("criteria.running_by_s", cr.running_by_s),
+            ("criteria.balanced_for_s", cr.balanced_for_s),
+            ("criteria.max_track_used_m", cr.max_track_used_m),
         ] {
             if let Some(v) = v
                 && !finite_pos(v)

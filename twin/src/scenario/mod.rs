@@ -24,6 +24,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use controllers::design::SwingUpParams;
 use serde::{Deserialize, Serialize};
 
 pub use crate::driver::PwmModel;
@@ -144,8 +145,12 @@ pub enum ControllerKind {
     /// The LQR runs from t = 0, as if the supervisor had just caught the pendulum.
     #[default]
     Lqr,
-    /// The full start-up sequence of the firmware's supervisor.
+    /// The full start-up sequence of the firmware's supervisor (with
+    /// `swing_up = true`, the swing-up takes the place of the hand).
     Supervisor,
+    /// The swing-up from t = 0, as if the start-up sequence had just zeroed
+    /// θ hanging at the centre; the gains file's `[swing_up]`, then the LQR.
+    SwingUp,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -180,6 +185,19 @@ pub struct ControllerSpec {
     /// Cart set-point from the track centre.
     #[serde(default)]
     pub x_ref_m: f64,
+    /// `kind = "supervisor"`: after the start-up sequence the firmware swings
+    /// the pendulum up itself (the gains file's `[swing_up]`) instead of
+    /// waiting for a hand.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub swing_up: bool,
+    /// Inline swing-up parameters (the gains file's `[swing_up]` table's
+    /// keys), which beat the gains file's; a campaign writes its runs so.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_up_gains: Option<SwingUpParams>,
+    /// Caps the swing-up's duty for this run below its table's `max_duty`
+    /// (PWM counts, 1 ..= the rig's cap): the swing-up at a lower cap.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_up_max_duty: Option<u16>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -227,7 +245,8 @@ pub struct HandSpec {
     pub lift_start_s: f64,
     /// Time to swing it from hanging to upright.
     pub lift_duration_s: f64,
-    /// When the hand lets go.
+    /// When the hand lets go: after the lift, or at or before
+    /// `lift_start_s` for a hand that only steadies the hanging pendulum.
     pub release_s: f64,
     /// Which way it is lifted: +1 raises it through θ decreasing from π
     /// (bob passing +x), −1 through θ increasing from −π.
@@ -281,6 +300,13 @@ pub struct Criteria {
     /// The run must reach RUNNING (the supervisor caught the pendulum) by this time.
     #[serde(default)]
     pub running_by_s: Option<f64>,
+    /// The run must end balancing, caught at least this long before the end
+    /// (no kill, no lost catch since).
+    #[serde(default)]
+    pub balanced_for_s: Option<f64>,
+    /// max |x| over the whole run, swinging up included, m.
+    #[serde(default)]
+    pub max_track_used_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]

@@ -38,7 +38,7 @@ use crate::time::{secs, to_ns};
 mod setup;
 
 pub use crate::sample::{EventKind, Fanout, Observer, Sample, SimEvent};
-pub use setup::{BoardSpec, SimSetup, TRACKING_BANDWIDTH_RAD_S};
+pub use setup::{BoardSpec, SimSetup, TRACKING_BANDWIDTH_RAD_S, swing_up_lead_s};
 
 /// What a run produced.
 #[derive(Debug, Clone)]
@@ -157,13 +157,18 @@ impl<'s> Sim<'s> {
                 let config = setup.config.ok_or_else(|| TwinError::Input("the software-in-the-loop board needs the rig's hardware profile".into()))?;
                 let (clean, _) = sensors.as_ref().ok_or_else(|| TwinError::Input("the software-in-the-loop board needs the rig's sensors".into()))?;
                 let schedule = TickSchedule::Every { period_ns };
-                Box::new(if sc.controller.kind == ControllerKind::Lqr {
-                    // Caught at the initial state with the firmware's zeros where
-                    // they belong: x = 0 at the centre, θ = 0 upright.
-                    let zero = clean.clone().read(&State::default());
-                    SilBoard::running(config, (zero.cart_counts, zero.pendulum_counts), schedule, latency_ns)
-                } else {
-                    SilBoard::powered_up(config, schedule, latency_ns)
+                // The firmware's zeros where they belong: x = 0 at the
+                // centre, θ = 0 upright.
+                let zero = || {
+                    let z = clean.clone().read(&State::default());
+                    (z.cart_counts, z.pendulum_counts)
+                };
+                Box::new(match sc.controller.kind {
+                    // Caught at the initial state.
+                    ControllerKind::Lqr => SilBoard::running(config, zero(), schedule, latency_ns),
+                    // Zeroed hanging at the centre, pumping from the initial state.
+                    ControllerKind::SwingUp => SilBoard::swinging(config, zero(), schedule, latency_ns),
+                    ControllerKind::Supervisor | ControllerKind::None => SilBoard::powered_up(config, schedule, latency_ns),
                 })
             }
             (None, BoardSpec::Firmware { elf, uart_log }) => firmware_board(setup, elf, uart_log.as_deref(), &initial, sensors.as_mut().map(|(_, s)| s))?,

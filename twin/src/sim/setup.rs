@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use controllers::ControllerConfig;
-use controllers::design::{EstimatorChoice, GainsChoice, controller_config, resolve_gains};
+use controllers::design::{EstimatorChoice, GainsChoice, controller_config, resolve_gains, swing_up_config};
 use controllers::firmware::{FirmwareNeeds, GainsHash, StartMode};
 use model::Rig;
 
@@ -15,6 +15,11 @@ use crate::error::TwinError;
 use crate::plant::rapier_plant::{DEFAULT_PHYSICS_DT_S, DEFAULT_SOLVER_ITERATIONS};
 use crate::scenario::{ActuatorKind, ControllerKind, EstimatorKind, Scenario, SensorKind};
 use crate::time::to_ns;
+
+/// The sample-to-PWM lead of a swing-up firmware, s.
+pub fn swing_up_lead_s() -> f64 {
+    f64::from(controllers::firmware::SWING_UP_LEAD_US) * 1e-6
+}
 
 /// The bandwidth of the tracking estimator when a scenario picks it.
 pub const TRACKING_BANDWIDTH_RAD_S: f64 = 60.0;
@@ -103,14 +108,16 @@ impl SimSetup {
         if scenario.sensors.kind == SensorKind::Encoders && c.kind != ControllerKind::None {
             needs_hw("sensors.kind = \"encoders\"")?;
         }
-        if c.kind == ControllerKind::Supervisor {
-            needs_hw("controller.kind = \"supervisor\"")?;
+        if matches!(c.kind, ControllerKind::Supervisor | ControllerKind::SwingUp) {
+            needs_hw(&format!("controller.kind = \"{}\"", if c.kind == ControllerKind::SwingUp { "swing-up" } else { "supervisor" }))?;
             if scenario.plant.actuator != ActuatorKind::Motor {
                 return Err(TwinError::Input(format!("{shown}: the supervisor commands PWM duties: expected plant.actuator = \"motor\"")));
             }
         }
+        let swings_up = c.kind == ControllerKind::SwingUp || (c.kind == ControllerKind::Supervisor && c.swing_up);
 
         let mut warnings = Vec::new();
+        let mut swing_up_params = None;
         let (k, gains_source, design_period, gains_chosen) = if c.kind == ControllerKind::None {
             (None, "none".to_string(), None, false)
         } else {
@@ -131,6 +138,19 @@ impl SimSetup {
                 e => e.into(),
             })?;
             warnings.extend(g.warning());
+            swing_up_params = c.swing_up_gains.or(g.swing_up);
+            // `--gains` replaced the scenario's gains file and has no
+            // swing-up: keep the scenario's own swing-up, hand over to the
+            // new K (what gating new balance gains on a swing-up asks).
+            if swings_up && swing_up_params.is_none() && gains_override.is_some()
+                && let Some(own) = scenario_gains.as_deref()
+            {
+                let file = controllers::design::gains_choice::load(own)?;
+                if let Some(p) = file.swing_up {
+                    warnings.push(format!("the swing-up's parameters from {} (the scenario's gains file), K from {}", own.display(), g.source));
+                    swing_up_params = Some(p);
+                }
+            }
             let chosen = gains_override.is_some() || c.k.is_some() || c.gains.is_some();
             (Some(g.k), g.source, g.period_s, chosen)
         };
@@ -139,7 +159,11 @@ impl SimSetup {
         let physics_dt_s = scenario.plant.physics_dt_s.unwrap_or(DEFAULT_PHYSICS_DT_S);
         // A bare URDF with inline gains and no period: control every physics step.
         let control_period_s = c.period_s.or(design_period).or(rig_period).unwrap_or(physics_dt_s);
-        let latency_s = c.latency_s.unwrap_or_else(|| rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value));
+        let rig_latency_s = rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value);
+        // A swing-up firmware samples earlier: its longer step needs the
+        // contract's lead (controllers::firmware::SWING_UP_LEAD_US).
+        let default_latency_s = if swings_up { rig_latency_s.max(swing_up_lead_s()) } else { rig_latency_s };
+        let latency_s = c.latency_s.unwrap_or(default_latency_s);
         let solver_iterations = scenario.plant.solver_iterations.unwrap_or(DEFAULT_SOLVER_ITERATIONS);
         if to_ns(physics_dt_s) == 0 || to_ns(control_period_s) == 0 {
             return Err(TwinError::Input(format!("{shown}: the physics step and the control period must be at least 1 ns")));
@@ -158,6 +182,19 @@ impl SimSetup {
                 // world the controller meets, never the constants it was flashed with.
                 let mut config = controller_config(base_rig, k, control_period_s, est)?;
                 config.gains.x_ref_m = c.x_ref_m as f32;
+                if swings_up {
+                    let params = swing_up_params.ok_or_else(|| TwinError::Input(format!(
+                        "{shown}: the swing-up needs a gains file with a [swing_up] table ({} has none): design one with `twin swingup --out FILE`", gains_source)))?;
+                    let params = match c.swing_up_max_duty {
+                        Some(d) if d == 0 || f64::from(d) > params.max_duty => {
+                            return Err(TwinError::Input(format!("{shown}: controller.swing_up_max_duty = {d}: expected 1 ..= the swing-up's max_duty ({})", params.max_duty)));
+                        }
+                        Some(d) => controllers::design::SwingUpParams { max_duty: f64::from(d), ..params },
+                        None => params,
+                    };
+                    config.swing_up = Some(swing_up_config(base_rig, &params, &config).map_err(|p| TwinError::Input(format!(
+                        "{gains_source}: invalid `swing_up.{}` for rig '{}': {}", p.key, base_rig.id, p.message)))?);
+                }
                 Some(config)
             }
             _ => None,
@@ -197,7 +234,9 @@ impl SimSetup {
         let sc = &self.scenario;
         let start = match sc.controller.kind {
             ControllerKind::Lqr => StartMode::Running,
+            ControllerKind::Supervisor if sc.controller.swing_up => StartMode::SwingUp,
             ControllerKind::Supervisor => StartMode::Homing,
+            ControllerKind::SwingUp => return Err("starts pumping at t = 0, where no firmware starts: run the start-up sequence instead (controller.kind = \"supervisor\", swing_up = true)".into()),
             ControllerKind::None => return Err("no controller: nothing for a firmware to run".into()),
         };
         if sc.plant.actuator != ActuatorKind::Motor || sc.sensors.kind != SensorKind::Encoders {
@@ -227,6 +266,11 @@ impl SimSetup {
         }
         self.board = BoardSpec::Firmware { elf: elf.to_path_buf(), uart_log: None };
         Ok(self)
+    }
+
+    /// The swing-up's energy target when the run swings up (for recordings).
+    pub fn energy_target(&self) -> Option<f64> {
+        self.config.and_then(|c| c.swing_up).map(|s| f64::from(s.energy_target))
     }
 
     /// Recording rows at the control rate: every control period's worth of

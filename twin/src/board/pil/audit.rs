@@ -33,6 +33,9 @@ pub struct PilReport {
     /// The control step's cycles (the record's step_cycles), in RUNNING.
     pub step_cycles_running_mean: f64,
     pub step_cycles_running_max: u32,
+    /// The same in SWINGING_UP (0 when the run never swung up).
+    pub step_cycles_swinging_mean: f64,
+    pub step_cycles_swinging_max: u32,
     pub step_cycles_max: u32,
     /// The lead the step must finish within (latency_us in cycles), and
     /// how many steps overran it (their duty reached the pin a period late).
@@ -76,6 +79,8 @@ pub(super) struct Audit {
     pub t_us_unwrapped: u64,
     running_sum: f64,
     running_n: u64,
+    swinging_sum: f64,
+    swinging_n: u64,
     last_rise: Option<u64>,
     /// The PWM pin's high intervals (rise, fall) and each record's (sample
     /// time in µs since reset, unwrapped; duty), matched in [`Audit::check_pwm`].
@@ -103,6 +108,7 @@ impl Audit {
         let r = &mut self.report;
         (r.records, r.step_cycles_max, r.step_cycles_running_max, r.step_cycles_running_mean, r.missed_deadlines, r.sample_jitter_max_us) = (0, 0, 0, 0.0, 0, 0);
         (self.running_sum, self.running_n) = (0.0, 0);
+        (r.step_cycles_swinging_max, r.step_cycles_swinging_mean, self.swinging_sum, self.swinging_n) = (0, 0.0, 0.0, 0);
     }
 
     /// One record, parsed at AVR cycle `cycle`.
@@ -126,6 +132,12 @@ impl Audit {
             self.running_n += 1;
             rep.step_cycles_running_max = rep.step_cycles_running_max.max(sc);
             rep.step_cycles_running_mean = self.running_sum / self.running_n as f64;
+        }
+        if r.mode == Mode::SwingingUp {
+            self.swinging_sum += sc as f64;
+            self.swinging_n += 1;
+            rep.step_cycles_swinging_max = rep.step_cycles_swinging_max.max(sc);
+            rep.step_cycles_swinging_mean = self.swinging_sum / self.swinging_n as f64;
         }
         if rep.deadline_cycles > 0 && sc as u64 > rep.deadline_cycles {
             rep.missed_deadlines += 1;

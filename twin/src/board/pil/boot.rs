@@ -114,7 +114,7 @@ impl FirmwareBoard {
             header = board.take_uart().header;
         }
         let header = header.ok_or_else(|| no_header(elf))?;
-        needs.check(header.start_mode, header.gains_hash).map_err(|why| TwinError::Input(format!("{}: {why}", elf.display())))?;
+        needs.check(header.start_mode, header.swing_up, header.gains_hash).map_err(|why| TwinError::Input(format!("{}: {why}", elf.display())))?;
         if expect_running {
             // The hand: 50 ms to the initial state, then 100 ms still.
             let from = board.avr.cycle();
@@ -187,7 +187,7 @@ impl FirmwareBoard {
         let r = &mut board.audit.report;
         r.boot_cycles = board.c0;
         r.firmware = header.firmware.clone();
-        r.start_mode = header.start_mode.as_str().to_string();
+        r.start_mode = StartMode::of(header.start_mode, header.swing_up).map_or(header.start_mode.as_str(), StartMode::as_str).to_string();
         r.gains_hash = header.gains_hash;
         r.period_us = header.period_us;
         r.latency_us = header.latency_us;

@@ -290,7 +290,7 @@ impl Board for FirmwareBoard {
                 mode: Some(r.mode),
                 duty: r.duty,
                 force_n: 0.0,
-                saturated: r.mode == Mode::Running && r.duty.abs() >= self.duty_cap,
+                saturated: matches!(r.mode, Mode::Running | Mode::SwingingUp) && r.duty.abs() >= self.duty_cap,
                 estimate: None,
                 readings: Some(SensorReadings { cart_counts: r.cart_counts, pendulum_counts: r.pendulum_counts, limit_switch_pressed: r.limit_switch }),
                 state: None,
