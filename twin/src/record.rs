@@ -158,11 +158,7 @@ impl Recorder {
             switch_box: None,
             error: None,
             target,
-            energy_per_rate_sq: {
-                let p = rig.plant();
-                let pivot_inertia = p.inertia_com_kg_m2 + p.pendulum_mass_kg * p.com_distance_m * p.com_distance_m;
-                pivot_inertia / (2.0 * p.pendulum_mass_kg * p.gravity_m_s2 * p.com_distance_m)
-            },
+            energy_per_rate_sq: 0.5 / controllers::design::swing_up::natural_frequency_sq(rig),
             energy_target: None,
         };
         r.log_rig(rig)?;

@@ -35,7 +35,7 @@ fn default_run_recording_has_the_rig_the_signals_and_one_row_per_control_period(
         "/plots/angle/theta", "/plots/angle/theta_est", "/plots/angle/theta_dot", "/plots/angle/theta_dot_est",
         "/plots/position/x", "/plots/position/x_est", "/plots/position/x_dot", "/plots/position/x_dot_est",
         "/plots/force/force", "/plots/force/duty", "/plots/motor/current", "/plots/motor/voltage",
-        "/plots/encoders/cart_counts", "/plots/encoders/pendulum_counts", "/plots/mode",
+        "/plots/encoders/cart_counts", "/plots/encoders/pendulum_counts", "/plots/mode", "/plots/energy/energy",
     ] {
         let e = entity(p);
         assert_eq!(e["rows"].as_u64(), Some(rows), "{p}");
@@ -51,6 +51,8 @@ fn default_run_recording_has_the_rig_the_signals_and_one_row_per_control_period(
         assert_eq!(entity(p)["static"], Value::Bool(true), "{p}");
     }
     assert!(entity("/rig/plane/limit_switch")["rows"].as_u64().unwrap() >= 1);
+    // No swing-up here: no energy target beside the energy.
+    assert!(s.get("/plots/energy/target").is_none());
     // Size: a 10 s run at the default rate stays under 3 MB.
     let bytes = std::fs::metadata(&rrd).unwrap().len();
     assert!(bytes < 3_000_000, "{bytes} bytes");
@@ -74,4 +76,24 @@ fn startup_recording_logs_every_transition_and_the_switch() {
     assert_eq!(s["/events"]["rows"].as_u64(), Some(events));
     // Pressed during homing, released when backing off: at least three states logged.
     assert!(s["/rig/plane/limit_switch"]["rows"].as_u64().unwrap() >= 3, "{}", s["/rig/plane/limit_switch"]);
+}
+
+#[test]
+fn a_swing_up_recording_has_the_energy_and_its_target_every_control_period() {
+    let Some(python) = rerun_python() else {
+        eprintln!("SKIPPED a_swing_up_recording...: the Rerun SDK is not available; set RERUN_PYTHON");
+        return;
+    };
+    let dir = scratch("recording_swing_up");
+    let rrd = dir.join("swing-up.rrd");
+    let json = dir.join("swing-up.json");
+    let out = twin(&["run", "scenarios/swing-up.toml", "--rrd", rrd.to_str().unwrap(), "--json", json.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let every = (run["control_period_s"].as_f64().unwrap() / run["physics_dt_s"].as_f64().unwrap()).round() as u64;
+    let rows = run["steps"].as_u64().unwrap().div_ceil(every);
+    let s = summary(&python, &rrd);
+    for p in ["/plots/energy/energy", "/plots/energy/target", "/plots/mode"] {
+        assert_eq!(s[p]["rows"].as_u64(), Some(rows), "{p}: {}", s[p]);
+    }
 }
