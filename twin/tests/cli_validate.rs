@@ -1,5 +1,6 @@
 //! `twin validate` end to end: determinism whatever the threads, shards that
-//! merge to the single-machine report, reproducible failures, a verdict.
+//! merge to the single-machine report, reproducible failures, a verdict;
+//! and the fast path (`--plant analytic`) with its rapier cross-check.
 
 use serde_json::Value;
 use test_support::scratch;
@@ -116,4 +117,108 @@ fn gains_with_the_wrong_sign_are_not_safe_to_flash() {
     assert_eq!(v["safe_to_flash"], Value::Bool(false));
     assert_eq!(v["passed"].as_u64(), Some(0));
     assert_eq!(v["kill_reasons"]["angle"].as_u64(), Some(6));
+}
+
+// The fast path.
+
+fn validate_seed5(dir: &std::path::Path, name: &str, extra: &[&str]) -> (std::process::Output, Value) {
+    let json = dir.join(format!("{name}.json"));
+    let out_dir = dir.join(format!("{name}-out"));
+    let mut args = vec!["validate", "--seed", "5", "--json", json.to_str().unwrap(), "--out", out_dir.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let out = twin(&args);
+    assert!(out.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&out.stderr));
+    (out, report(&json))
+}
+
+fn p50(v: &Value, metric: &str) -> f64 {
+    v["distributions"][metric]["p50"].as_f64().unwrap()
+}
+
+#[test]
+fn the_fast_path_gives_the_rapier_campaigns_verdict_and_distributions() {
+    let dir = scratch("cli_validate_fast_agree");
+    // A tight |x| rule, so that a fair share of runs fail on both plants.
+    let (_, rapier) = validate_seed5(&dir, "rapier", &["--runs", "120", "--max-abs-x", "0.2"]);
+    let (out, fast) = validate_seed5(&dir, "fast", &["--runs", "120", "--max-abs-x", "0.2", "--plant", "analytic"]);
+    assert_eq!(fast["limits"]["plant"]["engine"], "analytic");
+    assert_eq!(fast["limits"]["plant"]["rk4_step_s"].as_f64(), Some(0.001));
+    assert!(rapier["limits"].get("plant").is_none(), "a rapier campaign's report is as before");
+    assert_eq!(fast["safe_to_flash"], rapier["safe_to_flash"]);
+    // The pass rates: the same campaign of 120 draws, within 8 runs.
+    let (pf, pr) = (fast["passed"].as_i64().unwrap(), rapier["passed"].as_i64().unwrap());
+    assert!(pr < 120 && pf < 120, "the rule makes runs fail: {pr}, {pf}");
+    assert!((pf - pr).abs() <= 8, "passed: analytic {pf}, rapier {pr}");
+    for metric in ["max_abs_x_m", "max_abs_theta_rad"] {
+        let (a, r) = (p50(&fast, metric), p50(&rapier, metric));
+        assert!((a - r).abs() <= 0.1 * r, "{metric} p50: analytic {a}, rapier {r}");
+    }
+    let x = &fast["cross_check"];
+    let failed = fast["failed"].as_u64().unwrap();
+    assert_eq!(x["failures_rerun"].as_u64(), Some(failed), "every failure is re-run");
+    // 2 % of 120 runs is below the 20-run floor.
+    assert!((x["sample_fraction"].as_f64().unwrap() - 20.0 / 120.0).abs() < 1e-12);
+    assert_eq!(x["runs"].as_array().unwrap().len() as u64, failed + x["sampled_rerun"].as_u64().unwrap());
+    // A re-run on rapier is the rapier campaign's run, bit for bit.
+    let records = rapier["records"].as_array().unwrap();
+    for r in x["runs"].as_array().unwrap() {
+        let i = r["index"].as_u64().unwrap() as usize;
+        assert_eq!(r["rapier_max_abs_x_m"], records[i]["max_abs_x_m"], "run {i}");
+        assert_eq!(r["rapier_pass"], records[i]["pass"], "run {i}");
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("rapier cross-check") && stdout.contains("on the analytic plant"), "{stdout}");
+}
+
+#[test]
+fn fast_shards_merge_into_the_single_machine_report_with_its_cross_check() {
+    let dir = scratch("cli_validate_fast_shards");
+    let (_, whole) = validate_seed5(&dir, "whole", &["--runs", "40", "--plant", "analytic", "--max-abs-x", "0.2"]);
+    assert!(!whole["cross_check"]["runs"].as_array().unwrap().is_empty());
+    let mut names = Vec::new();
+    for i in 0..2 {
+        let name = format!("shard{i}");
+        validate_seed5(&dir, &name, &["--runs", "40", "--plant", "analytic", "--max-abs-x", "0.2", "--shard", &format!("{i}/2")]);
+        names.push(dir.join(format!("{name}.json")).display().to_string());
+    }
+    let merged = dir.join("merged.json");
+    let mut args = vec!["validate", "merge"];
+    args.extend(names.iter().map(String::as_str));
+    args.extend(["--json", merged.to_str().unwrap()]);
+    let out = twin(&args);
+    assert!(out.status.code().is_some_and(|c| c <= 1), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(report(&merged), whole);
+}
+
+#[test]
+fn a_fast_failure_is_a_scenario_on_the_analytic_plant_that_twin_run_reproduces() {
+    let dir = scratch("cli_validate_fast_failure");
+    let (_, v) = validate_seed5(&dir, "v", &["--runs", "12", "--plant", "analytic", "--max-abs-x", "0.15"]);
+    let f = v["records"].as_array().unwrap().iter().find(|r| r["pass"] == Value::Bool(false)).expect("a run beyond 0.15 m");
+    let file = dir.join("v-out").join(format!("failure-{:06}.toml", f["index"].as_u64().unwrap()));
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.contains("engine = \"analytic\"") && text.contains("rk4_step_s"), "{text}");
+    let run_json = dir.join("rerun.json");
+    let out = twin(&["run", file.to_str().unwrap(), "--json", run_json.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(1));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&run_json).unwrap()).unwrap();
+    assert_eq!(r["max_abs_x_m"], f["max_abs_x_m"]);
+}
+
+#[test]
+fn bad_fast_path_flags_are_refused_with_a_reason() {
+    for (args, expect) in [
+        (vec!["--rk4-step", "0.0005"], "--rk4-step applies to --plant analytic"),
+        (vec!["--plant", "analytic", "--rk4-step", "0.002"], "at most the physics step"),
+        (vec!["--plant", "analytic", "--rk4-step=-1"], "expected a step"),
+        (vec!["--plant", "analytic", "--cross-check", "1.5"], "--cross-check 1.5"),
+        (vec!["--plant", "analytic", "--firmware", "x.elf"], "SIL campaigns"),
+    ] {
+        let mut a = vec!["validate", "--runs", "2"];
+        a.extend(args.iter().copied());
+        let out = twin(&a);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
 }

@@ -79,6 +79,18 @@ fn a_criterion_with_a_negative_limit_is_refused_at_its_line() {
 }
 
 #[test]
+fn an_rk4_step_is_refused_on_rapier_and_out_of_range_at_its_line() {
+    let text = "name = \"x\"\nduration_s = 2.0\n[plant]\nrk4_step_s = 0.001\n";
+    let e = parse_err(text);
+    assert_at(&e, text, "rk4_step_s");
+    assert!(e.message.contains("engine = \"analytic\" only"), "{e}");
+    let text = "name = \"x\"\nduration_s = 2.0\n[plant]\nengine = \"analytic\"\nrk4_step_s = 0.0\n";
+    let e = parse_err(text);
+    assert_at(&e, text, "rk4_step_s");
+    assert!(e.message.contains("expected a step"), "{e}");
+}
+
+#[test]
 fn must_be_killed_with_an_unknown_reason_lists_the_reasons() {
     let text = "name = \"x\"\nduration_s = 2.0\n\n[criteria]\nmust_be_killed = \"falling\"\n";
     let e = parse_err(text);

@@ -53,5 +53,6 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
         firmware: first.firmware.as_ref().map(PathBuf::from),
         swing_up: first.swing_up,
     };
-    Ok(campaign.report(None, records, wall))
+    let cross: Vec<_> = parts.iter().filter_map(|p| p.cross_check.as_ref()).flat_map(|c| c.runs.iter().cloned()).collect();
+    Ok(campaign.report(None, records, wall).with_cross_check(cross))
 }

@@ -23,9 +23,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::TwinError;
 use crate::rng::Rng;
-use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
+use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
 use crate::sim::{self, SimSetup};
 
+pub mod cross_check;
 mod merge;
 mod outputs;
 mod report;
@@ -113,6 +114,28 @@ pub struct CampaignLimits {
     /// The physics step of every run (absent: the default grid).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics_dt_s: Option<f64>,
+    /// The plant every run steps (absent from a report: rapier).
+    #[serde(default, skip_serializing_if = "CampaignPlant::is_rapier")]
+    pub plant: CampaignPlant,
+}
+
+/// The plant of a campaign's runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "engine", rename_all = "kebab-case")]
+pub enum CampaignPlant {
+    /// The rapier2d plant: the twin.
+    #[default]
+    Rapier,
+    /// The fast path: the analytic model with RK4 at `rk4_step_s`, checked
+    /// by re-running every failure and `cross_check_fraction` of the other
+    /// runs on rapier ([`cross_check`]).
+    Analytic { rk4_step_s: f64, cross_check_fraction: f64 },
+}
+
+impl CampaignPlant {
+    pub fn is_rapier(&self) -> bool {
+        *self == CampaignPlant::Rapier
+    }
 }
 
 impl Default for CampaignLimits {
@@ -133,6 +156,7 @@ impl Default for CampaignLimits {
             catch_by_s: None,
             balanced_for_s: None,
             physics_dt_s: None,
+            plant: CampaignPlant::Rapier,
         }
     }
 }
@@ -289,7 +313,12 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>,
         description: format!("a Monte Carlo sample of `twin validate`: the rig's parameters within their tolerances, the initial state, sensor noise, loop timing {what}"),
         duration_s: lim.duration_s,
         initial,
-        plant: PlantSpec { actuator: ActuatorKind::Motor, friction: true, physics_dt_s: lim.physics_dt_s, ..PlantSpec::default() },
+        plant: match lim.plant {
+            CampaignPlant::Rapier => PlantSpec { actuator: ActuatorKind::Motor, friction: true, physics_dt_s: lim.physics_dt_s, ..PlantSpec::default() },
+            CampaignPlant::Analytic { rk4_step_s, .. } => {
+                PlantSpec { actuator: ActuatorKind::Motor, friction: true, physics_dt_s: lim.physics_dt_s, engine: Engine::Analytic, rk4_step_s: Some(rk4_step_s), ..PlantSpec::default() }
+            }
+        },
         controller: ControllerSpec {
             kind,
             k: Some(k),

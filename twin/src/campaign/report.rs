@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 use controllers::design::SwingUpParams;
 use serde::{Deserialize, Serialize};
 
-use super::{Campaign, CampaignLimits, RunRecord};
+use super::cross_check::{self, CrossCheck, CrossCheckRun};
+use super::{Campaign, CampaignLimits, CampaignPlant, RunRecord};
 use crate::margins::{LoopSpec, Margins, margins};
 
 /// Percentiles of one metric over the runs.
@@ -88,7 +89,30 @@ pub struct Report {
     /// A swing-up campaign's parameters (absent: balance runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_up: Option<SwingUpParams>,
+    /// The fast path's re-runs on rapier (absent: the campaign ran on rapier).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_check: Option<CrossCheck>,
     pub wall_time_s: f64,
+}
+
+impl Report {
+    /// Adds the cross-check of an analytic campaign: a run on which the
+    /// two plants disagree makes the gains not safe to flash on this
+    /// evidence.
+    pub fn with_cross_check(mut self, runs: Vec<CrossCheckRun>) -> Report {
+        let CampaignPlant::Analytic { cross_check_fraction, .. } = self.limits.plant else {
+            return self;
+        };
+        let c = cross_check::summarise(cross_check::effective_fraction(cross_check_fraction, self.runs), runs, &self.records, self.rules.min_pass_rate);
+        if !c.disagreements.is_empty() {
+            for why in &c.disagreements {
+                self.verdict_reasons.push(format!("rapier cross-check: {why}; validate without --plant analytic"));
+            }
+            self.safe_to_flash = false;
+        }
+        self.cross_check = Some(c);
+        self
+    }
 }
 
 /// Assemble the report of `campaign` from the records (sorted by index),
@@ -175,6 +199,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         records,
         firmware: campaign.firmware.as_ref().map(|p| p.display().to_string()),
         swing_up: campaign.swing_up,
+        cross_check: None,
         wall_time_s,
     }
 }

@@ -10,7 +10,8 @@ use clap::{Args, Subcommand};
 use controllers::design::{GainsChoice, resolve_gains};
 
 use super::RigArgs;
-use crate::campaign::{self, Campaign, CampaignLimits, Progress, Report, SweepRow, VerdictRules};
+use crate::campaign::cross_check::CrossCheck;
+use crate::campaign::{self, Campaign, CampaignLimits, CampaignPlant, Progress, Report, SweepRow, VerdictRules};
 use crate::error::TwinError;
 
 #[derive(Args, Debug)]
@@ -79,6 +80,17 @@ pub struct CampaignArgs {
     /// gains file's [swing_up], must catch within 15 s and balance 10 s.
     #[arg(long)]
     pub swing_up: bool,
+    /// The plant of every run: rapier (the twin), or analytic, the fast path
+    /// (RK4; every failure and a sample re-run on rapier, see --cross-check).
+    #[arg(long, value_enum, default_value_t = PlantArg::Rapier)]
+    pub plant: PlantArg,
+    /// With --plant analytic: the RK4 step, s (default: the physics step).
+    #[arg(long, value_name = "S")]
+    pub rk4_step: Option<f64>,
+    /// With --plant analytic: the fraction of passing runs also re-run on
+    /// rapier (at least 20 runs' worth; every failure is re-run anyway).
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.02)]
+    pub cross_check: f64,
     /// Minimum pass rate for "safe to flash".
     #[arg(long, default_value_t = 0.99)]
     pub min_pass_rate: f64,
@@ -88,6 +100,12 @@ pub struct CampaignArgs {
     /// A run fails when |θ| exceeds this, rad (default 0.25).
     #[arg(long, value_name = "RAD")]
     pub max_abs_theta: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantArg {
+    Rapier,
+    Analytic,
 }
 
 fn parse_shard(s: &str) -> Result<(u64, u64), String> {
@@ -140,6 +158,66 @@ impl Progress for Shown {
     }
 }
 
+/// The campaign's plant from the flags.
+fn campaign_plant(a: &CampaignArgs, limits: &CampaignLimits) -> Result<CampaignPlant, TwinError> {
+    match a.plant {
+        PlantArg::Rapier => {
+            if a.rk4_step.is_some() {
+                return Err(TwinError::Input("--rk4-step applies to --plant analytic only".into()));
+            }
+            Ok(CampaignPlant::Rapier)
+        }
+        PlantArg::Analytic => {
+            if a.firmware.is_some() {
+                return Err(TwinError::Input("--plant analytic with --firmware: the fast path is for SIL campaigns; a PIL campaign's cost is the simulated processor, not the plant".into()));
+            }
+            let physics_dt = limits.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S);
+            let h = a.rk4_step.unwrap_or(physics_dt);
+            if !(h.is_finite() && h > 0.0 && h <= physics_dt) {
+                return Err(TwinError::Input(format!("--rk4-step {h}: expected a step in (0, {physics_dt}] s (at most the physics step)")));
+            }
+            if !(0.0..=1.0).contains(&a.cross_check) {
+                return Err(TwinError::Input(format!("--cross-check {}: expected a fraction in [0, 1]", a.cross_check)));
+            }
+            Ok(CampaignPlant::Analytic { rk4_step_s: h, cross_check_fraction: a.cross_check })
+        }
+    }
+}
+
+fn print_cross_check(x: &CrossCheck) {
+    println!(
+        "  rapier cross-check: {} failures and {} sampled passes ({:.1} %) re-run on rapier",
+        x.failures_rerun,
+        x.sampled_rerun,
+        100.0 * x.sample_fraction,
+    );
+    println!(
+        "    pass rate: analytic {:.2} %, rapier estimated {:.2} ± {:.2} %; max |x| bias (rapier − analytic) {:+.1} ± {:.1} mm",
+        100.0 * x.analytic_pass_rate,
+        100.0 * x.rapier_pass_rate,
+        100.0 * x.rapier_pass_rate_se,
+        1e3 * x.max_x_bias_m,
+        1e3 * x.max_x_bias_se_m
+    );
+    println!(
+        "    |Δ max|x|| p50/p95/max {:.2e}/{:.2e}/{:.2e} m; |Δ max|θ|| {:.2e}/{:.2e}/{:.2e} rad",
+        x.abs_diff_max_x_m[0], x.abs_diff_max_x_m[1], x.abs_diff_max_x_m[2], x.abs_diff_max_theta_rad[0], x.abs_diff_max_theta_rad[1], x.abs_diff_max_theta_rad[2]
+    );
+    println!("    {} runs with a different verdict on the two plants (borderline runs; see docs/validate.md){}", x.verdict_flips.len(), if x.disagreements.is_empty() { "; the verdicts agree" } else { "" });
+    for r in x.runs.iter().filter(|r| !r.agrees()).take(10) {
+        println!(
+            "    run {}: analytic {} (max|x| {:.4} m, max|θ| {:.4} rad), rapier {} ({:.4} m, {:.4} rad)",
+            r.index,
+            if r.analytic_pass { "pass" } else { "FAIL" },
+            r.analytic_max_abs_x_m,
+            r.analytic_max_abs_theta_rad,
+            if r.rapier_pass { "pass" } else { "FAIL" },
+            r.rapier_max_abs_x_m,
+            r.rapier_max_abs_theta_rad
+        );
+    }
+}
+
 fn print_report(r: &Report) {
     println!("validation of K = [{}] ({}) on rig {}", r.k.map(|v| format!("{v:.6}")).join(", "), r.gains_source, r.rig);
     if let Some(f) = &r.firmware {
@@ -181,6 +259,9 @@ fn print_report(r: &Report) {
         );
     } else {
         println!("    UNSTABLE: spectral radius {:.4}", m.spectral_radius);
+    }
+    if let Some(x) = &r.cross_check {
+        print_cross_check(x);
     }
     if r.safe_to_flash {
         println!("  verdict: SAFE TO FLASH");
@@ -247,6 +328,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
             *slot = v;
         }
     }
+    limits.plant = campaign_plant(a, &limits)?;
     let rules = VerdictRules { min_pass_rate: a.min_pass_rate, ..VerdictRules::default() };
     let jobs = a.jobs.unwrap_or(0);
     if a.sweep_q && a.firmware.is_some() {
@@ -285,11 +367,19 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     let indices = campaign::shard_indices(a.runs, a.shard);
     let start = Instant::now();
     let records = campaign::run_indices(&c, &indices, jobs, &Shown::new("validate", indices.len() as u64))?;
+    let runs_wall = start.elapsed().as_secs_f64();
+    let cross_start = Instant::now();
+    let cross = campaign::cross_check::cross_check(&c, &records, jobs, &())?;
+    let cross_wall = cross_start.elapsed().as_secs_f64();
     let wall = start.elapsed().as_secs_f64();
-    let r = c.report(a.shard, records, wall);
+    let r = c.report(a.shard, records, wall).with_cross_check(cross);
     print_report(&r);
     let steps: f64 = r.records.len() as f64 * limits.duration_s / limits.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S);
-    println!("  {:.1} s wall for {} runs: {:.0} runs/s, ≈{:.2e} physics steps/s", wall, r.records.len(), r.records.len() as f64 / wall, steps / wall);
+    let on = if limits.plant.is_rapier() { "rapier" } else { "analytic" };
+    println!("  {:.1} s wall for {} runs on the {on} plant: {:.0} runs/s, ≈{:.2e} physics steps/s", runs_wall, r.records.len(), r.records.len() as f64 / runs_wall, steps / runs_wall);
+    if let Some(x) = &r.cross_check {
+        println!("  {:.1} s wall for the cross-check's {} rapier runs; {:.1} s in all", cross_wall, x.runs.len(), wall);
+    }
     let written = campaign::write_outputs(&c, &r, &a.out, a.rrd)?;
     let failures: Vec<&PathBuf> = written.iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
     if !failures.is_empty() {

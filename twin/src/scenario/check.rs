@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use model::error::TextPos;
 use model::toml_place::key_span;
 
-use super::{ControllerKind, Disturbance, Scenario, SensorKind};
+use super::{ControllerKind, Disturbance, Engine, Scenario, SensorKind};
 
 /// A scenario that failed to load.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,6 +72,14 @@ impl Scenario {
             && !(finite_pos(h) && h <= 0.01)
         {
             return bad("plant.physics_dt_s", format!("{h}: expected a step in (0, 0.01] s"));
+        }
+        if let Some(h) = self.plant.rk4_step_s {
+            if !(finite_pos(h) && h <= 0.01) {
+                return bad("plant.rk4_step_s", format!("{h}: expected a step in (0, 0.01] s"));
+            }
+            if self.plant.engine != Engine::Analytic {
+                return bad("plant.rk4_step_s", "the RK4 step applies to engine = \"analytic\" only".to_string());
+            }
         }
         if let Some(n) = self.plant.solver_iterations
             && !(1..=64).contains(&n)

@@ -121,6 +121,11 @@ pub struct PlantSpec {
     pub solver_iterations: Option<usize>,
     #[serde(default)]
     pub engine: Engine,
+    /// The analytic engine's RK4 step (default: the converged reference,
+    /// min(physics_dt_s / 40, 25 µs)); campaigns on the fast path use one
+    /// RK4 step per physics step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rk4_step_s: Option<f64>,
     /// How a written duty reaches the motor: its average over the PWM
     /// period (default) or the timer's pulse train.
     #[serde(default)]
@@ -133,7 +138,7 @@ fn yes() -> bool {
 
 impl Default for PlantSpec {
     fn default() -> Self {
-        PlantSpec { actuator: ActuatorKind::Motor, friction: true, gravity_m_s2: None, physics_dt_s: None, solver_iterations: None, engine: Engine::Rapier, pwm: PwmModel::Average }
+        PlantSpec { actuator: ActuatorKind::Motor, friction: true, gravity_m_s2: None, physics_dt_s: None, solver_iterations: None, engine: Engine::Rapier, rk4_step_s: None, pwm: PwmModel::Average }
     }
 }
 

@@ -124,7 +124,7 @@ impl<'s> Sim<'s> {
                 let opts = PlantOptions { friction: sc.plant.friction, extra_cart_mass_kg: extra_mass, physics_dt_s: dt, solver_iterations: setup.solver_iterations, ..PlantOptions::default() };
                 Box::new(RapierPlant::new(rig, opts))
             }
-            Engine::Analytic => Box::new(AnalyticPlant::from_rig(rig, sc.plant.friction, extra_mass, (dt / 40.0).min(2.5e-5))),
+            Engine::Analytic => Box::new(AnalyticPlant::from_rig(rig, sc.plant.friction, extra_mass, sc.plant.rk4_step_s.unwrap_or((dt / 40.0).min(2.5e-5)))),
         };
         plant.set_state(&initial);
 
