@@ -63,6 +63,9 @@ typedef struct {
 
 enum { AVRSIM_RUNNING = 0, AVRSIM_DONE = 1, AVRSIM_CRASHED = 2 };
 
+/* The stack paint: not 0 (what .bss and most locals hold) nor 0xff. */
+#define AVRSIM_STACK_PAINT 0xa5
+
 /* ---- internal ---- */
 typedef struct {
 	char name; /* copied: io is freed when simavr terminates the core */
@@ -115,6 +118,7 @@ typedef struct avrsim {
 	uint8_t *uart;
 	size_t nuart, capuart;
 
+	uint16_t static_end; /* first data address above .data + .bss */
 	uint64_t wake_at; /* cycle of the armed wake timer, 0 = none */
 	int patched_mode14; /* timers whose WGM mode 14 entry was corrected */
 } avrsim_t;
@@ -337,6 +341,16 @@ avrsim_t *avrsim_new(const char *elf_path, const char *mcu, uint32_t freq, char 
 	avr->log = LOG_ERROR;
 	avr_load_firmware(avr, fw);
 	avr->frequency = freq;
+	/* Paint the RAM between the static data and the top with a pattern, as
+	 * a firmware's own stack painter would in .init1: avr-libc's start-up
+	 * only writes .data and .bss, so whatever the stack later overwrites is
+	 * its high-water mark (avrsim_stack_low). */
+	{
+		uint32_t end = (uint32_t)avr->ioend + 1 + fw->datasize + fw->bsssize;
+		s->static_end = end > avr->ramend ? avr->ramend : (uint16_t)end;
+		for (uint32_t a = s->static_end; a <= avr->ramend; a++)
+			avr->data[a] = AVRSIM_STACK_PAINT;
+	}
 	avr->sleep = no_sleep;
 
 	free(fw->flash);
@@ -650,6 +664,29 @@ size_t avrsim_take_uart(avrsim_t *s, uint8_t *out, size_t max)
 	memmove(s->uart, s->uart + k, s->nuart - k);
 	s->nuart -= k;
 	return k;
+}
+
+uint16_t avrsim_static_end(const avrsim_t *s)
+{
+	return s->static_end;
+}
+
+uint32_t avrsim_data_len(const avrsim_t *s)
+{
+	return s->data_len;
+}
+
+/* The lowest address above the static data that no longer holds the paint:
+ * the deepest the stack has reached (ramend + 1: never touched). */
+uint32_t avrsim_stack_low(avrsim_t *s)
+{
+	const uint8_t *d = s->terminated ? s->data_copy : s->avr->data;
+	if (!d)
+		return s->data_len;
+	uint32_t a = s->static_end;
+	while (a < s->data_len && d[a] == AVRSIM_STACK_PAINT)
+		a++;
+	return a;
 }
 
 int avrsim_read_data(avrsim_t *s, uint16_t addr)

@@ -349,6 +349,19 @@ impl Avr {
         self.raw.read_data(addr).unwrap_or(0)
     }
 
+    /// How much of the RAM the stack has reached since reset. The RAM above
+    /// `.data` + `.bss` is painted at load (as a firmware's own `.init1`
+    /// painter would); the lowest address the stack has overwritten is its
+    /// high-water mark. A frame that reserves bytes it never writes, or a
+    /// write of the paint value itself at the very edge, reads as unused:
+    /// the figure is a lower bound on the peak, exact to those bytes.
+    pub fn stack_usage(&self) -> StackUsage {
+        let static_end = u32::from(self.raw.static_end());
+        let ram_end = self.raw.data_len();
+        let low = self.raw.stack_low().clamp(static_end, ram_end);
+        StackUsage { static_end, ram_end, stack_low: low }
+    }
+
     /// Latency figures of every external interrupt the MCU has.
     pub fn irq_latency(&self) -> Vec<IrqLatency> {
         self.raw
@@ -381,6 +394,30 @@ impl Avr {
 
     fn check_pin(&self, pin: Pin) -> Result<(), AvrError> {
         if self.raw.has_pin(pin.port, pin.bit) { Ok(()) } else { Err(AvrError::NoSuchPin(pin)) }
+    }
+}
+
+/// The RAM's high-water mark (data addresses; the ATmega328P's SRAM is
+/// 0x100..=0x8ff).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StackUsage {
+    /// First address above `.data` + `.bss`.
+    pub static_end: u32,
+    /// One past the last RAM address (ramend + 1).
+    pub ram_end: u32,
+    /// The lowest address the stack has written.
+    pub stack_low: u32,
+}
+
+impl StackUsage {
+    /// Bytes of stack used at the peak.
+    pub fn peak_bytes(&self) -> u32 {
+        self.ram_end - self.stack_low
+    }
+
+    /// Bytes between the static data and the deepest stack: what is left.
+    pub fn free_bytes(&self) -> u32 {
+        self.stack_low - self.static_end
     }
 }
 

@@ -62,6 +62,9 @@ mod imp {
         fn avrsim_uart_len(s: *const c_void) -> usize;
         fn avrsim_take_uart(s: *mut c_void, out: *mut u8, max: usize) -> usize;
         fn avrsim_read_data(s: *mut c_void, addr: u16) -> c_int;
+        fn avrsim_static_end(s: *const c_void) -> u16;
+        fn avrsim_stack_low(s: *mut c_void) -> u32;
+        fn avrsim_data_len(s: *const c_void) -> u32;
         fn avrsim_eint_count(s: *const c_void) -> usize;
         fn avrsim_eint_stats(s: *const c_void, i: usize, out: *mut CEintStats) -> c_int;
         fn avrsim_timer_period(s: *mut c_void, port: u8, bit: u8, start: *mut u64, cycles: *mut u64) -> c_int;
@@ -138,6 +141,15 @@ mod imp {
             let v = unsafe { avrsim_read_data(self.p(), addr) };
             u8::try_from(v).ok()
         }
+        pub fn static_end(&self) -> u16 {
+            unsafe { avrsim_static_end(self.p()) }
+        }
+        pub fn stack_low(&self) -> u32 {
+            unsafe { avrsim_stack_low(self.p()) }
+        }
+        pub fn data_len(&self) -> u32 {
+            unsafe { avrsim_data_len(self.p()) }
+        }
         pub fn eint_stats(&self) -> Vec<CEintStats> {
             let n = unsafe { avrsim_eint_count(self.p()) };
             (0..n)
@@ -213,6 +225,15 @@ mod imp {
             match self.0 {}
         }
         pub fn read_data(&self, _addr: u16) -> Option<u8> {
+            match self.0 {}
+        }
+        pub fn static_end(&self) -> u16 {
+            match self.0 {}
+        }
+        pub fn stack_low(&self) -> u32 {
+            match self.0 {}
+        }
+        pub fn data_len(&self) -> u32 {
             match self.0 {}
         }
         pub fn eint_stats(&self) -> Vec<CEintStats> {

@@ -271,3 +271,21 @@ fn instances_run_in_parallel_threads_and_agree() {
     assert_eq!(a.0, 200);
     assert_eq!(a, b);
 }
+
+#[test]
+fn the_stack_high_water_mark_is_the_depth_the_firmware_reached() {
+    let Some(mut avr) = load("stack") else { return };
+    let before = avr.stack_usage();
+    assert_eq!(before.ram_end, 0x900, "the ATmega328P's RAM ends at 0x8ff");
+    // .data (depth = 8) and .bss (sink[100]) lie below the paint.
+    assert!(before.static_end >= 0x100 + 101 && before.static_end < 0x100 + 140, "{before:?}");
+    assert_eq!(before.peak_bytes(), 0, "nothing has run: the paint is intact");
+    let state = avr.run_until(2_000_000, &[]);
+    assert_eq!(state, RunState::Done, "the fixture sleeps with interrupts off");
+    let after = avr.stack_usage();
+    // Nine frames (depth 8 down to 0) of a 64-byte buffer, plus the return
+    // addresses, saved registers and main's frame.
+    assert!(after.peak_bytes() >= 9 * 64 && after.peak_bytes() <= 9 * 64 + 9 * 16 + 32, "{after:?}: peak {} B", after.peak_bytes());
+    assert_eq!(after.free_bytes() + after.peak_bytes(), after.ram_end - after.static_end);
+}
+

@@ -31,6 +31,12 @@ pub const BAUD: u32 = 1_000_000;
 /// runs swing-up scenarios with this latency, so both model the same loop.
 pub const SWING_UP_LEAD_US: u32 = 700;
 
+/// The RAM a firmware must leave untouched at its deepest stack, bytes of
+/// the ATmega328P's 2048: a quarter, so one more feature or a deeper call
+/// does not put the stack into `.bss` silently (PIL measures it on every
+/// run, and a run that leaves less fails).
+pub const MIN_FREE_RAM_BYTES: u32 = 512;
+
 /// A pin of the ATmega328P: its port letter and bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct PortPin {

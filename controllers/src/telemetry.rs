@@ -253,25 +253,6 @@ impl<'a> Writer<'a> {
         self.hex_u32(v.unsigned_abs());
     }
 
-    /// Decimal without leading zeros, by subtracting powers of ten (no
-    /// division routine is linked for it).
-    fn dec_u32(&mut self, mut v: u32) {
-        const POWERS: [u32; 10] =
-            [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1_000, 100, 10, 1];
-        let mut started = false;
-        for p in POWERS {
-            let mut digit = 0u8;
-            while v >= p {
-                v -= p;
-                digit += 1;
-            }
-            if digit != 0 || started || p == 1 {
-                self.byte(b'0' + digit);
-                started = true;
-            }
-        }
-    }
-
     /// Appends `*XX\n` with the CRC of everything written so far.
     fn finish(mut self) -> Option<usize> {
         if self.overflow {
@@ -339,10 +320,91 @@ pub fn encode_event(event: &EventLine, buf: &mut [u8]) -> Option<usize> {
     w.finish()
 }
 
-/// Writes the header line; returns its length. Strings must not contain
-/// `,`, `*`, `=` or control characters (the parser would refuse the line).
+/// Where [`stream_header`] puts the header line, byte by byte.
+pub trait ByteSink {
+    fn put(&mut self, byte: u8);
+}
+
+/// A buffer as a [`ByteSink`]: what does not fit is counted, not written.
+struct SliceSink<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl ByteSink for SliceSink<'_> {
+    fn put(&mut self, byte: u8) {
+        if let Some(slot) = self.buf.get_mut(self.len) {
+            *slot = byte;
+        }
+        self.len += 1;
+    }
+}
+
+/// The header line on its way out: its CRC and length run along, so it
+/// needs no buffer.
+struct HeaderOut<'s, S: ByteSink> {
+    sink: &'s mut S,
+    crc: u8,
+    len: usize,
+}
+
+impl<S: ByteSink> HeaderOut<'_, S> {
+    fn byte(&mut self, b: u8) {
+        self.crc = crc8_update(self.crc, b);
+        self.len += 1;
+        self.sink.put(b);
+    }
+
+    fn bytes(&mut self, s: &[u8]) {
+        for &b in s {
+            self.byte(b);
+        }
+    }
+
+    /// Decimal without leading zeros, by subtracting powers of ten (no
+    /// division routine is linked for it).
+    fn dec_u32(&mut self, mut v: u32) {
+        const POWERS: [u32; 10] =
+            [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1_000, 100, 10, 1];
+        let mut started = false;
+        for p in POWERS {
+            let mut digit = 0u8;
+            while v >= p {
+                v -= p;
+                digit += 1;
+            }
+            if digit != 0 || started || p == 1 {
+                self.byte(b'0' + digit);
+                started = true;
+            }
+        }
+    }
+
+    /// `*XX\n` with the CRC of everything before; the line's length.
+    fn finish(mut self) -> usize {
+        let crc = self.crc;
+        self.byte(b'*');
+        self.byte(HEX_UPPER[(crc >> 4) as usize]);
+        self.byte(HEX_UPPER[(crc & 0xf) as usize]);
+        self.byte(b'\n');
+        self.len
+    }
+}
+
+/// Writes the header line; returns its length, or `None` when `buf` is too
+/// short. Strings must not contain `,`, `*`, `=` or control characters (the
+/// parser would refuse the line).
 pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
-    let mut w = Writer::new(buf);
+    let mut sink = SliceSink { buf, len: 0 };
+    let n = stream_header(header, &mut sink);
+    (n <= sink.buf.len()).then_some(n)
+}
+
+/// Sends the header line into `sink` byte by byte; returns its length. The
+/// firmware sends it this way: a buffer for the whole line was the deepest
+/// point of its stack (measured in simavr, docs/firmware.md).
+pub fn stream_header<S: ByteSink>(header: &Header<'_>, sink: &mut S) -> usize {
+    let mut w = HeaderOut { sink, crc: 0, len: 0 };
     w.byte(TAG_HEADER);
     w.bytes(b",proto=");
     w.dec_u32(PROTOCOL_VERSION);

@@ -115,6 +115,19 @@ fn the_header_carries_every_key_in_decimal() {
     let body = "H,proto=1,fw=firmware-avr/0.1.0,rig=seed,rig_fp=4f7db08e4ac81fde,gains=0012abcd,period_us=2000,latency_us=1000,baud=1000000,start=homing,reset=1,radix=16,fields=seq;t_us;mode;cart_counts;pendulum_counts;duty_pwm;limit;dropped_lines;step_cycles";
     assert_eq!(text(&buf, n), format!("{body}*{:02X}\n", crc8(body.as_bytes())));
     assert_eq!(telemetry::RECORD_FIELDS.split(';').count(), 9);
+    // Streamed byte by byte (the firmware's way, no buffer): the same line.
+    struct Bytes(Vec<u8>);
+    impl telemetry::ByteSink for Bytes {
+        fn put(&mut self, byte: u8) {
+            self.0.push(byte);
+        }
+    }
+    let mut streamed = Bytes(Vec::new());
+    assert_eq!(telemetry::stream_header(&h, &mut streamed), n);
+    assert_eq!(streamed.0, buf[..n]);
+    // One byte short: refused, and nothing written past the buffer.
+    let mut short = vec![0u8; n - 1];
+    assert_eq!(encode_header(&h, &mut short), None);
 }
 
 #[test]

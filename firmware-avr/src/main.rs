@@ -59,20 +59,25 @@ const START_MODE: controllers::Mode = controllers::Mode::Homing;
 const START_MODE: controllers::Mode = controllers::Mode::Running;
 
 #[cfg(not(any(feature = "bench-running", feature = "start-running")))]
-fn new_controller() -> Controller {
+const fn new_controller() -> Controller {
     Controller::new(CONFIG)
 }
 
 #[cfg(any(feature = "bench-running", feature = "start-running"))]
-fn new_controller() -> Controller {
+const fn new_controller() -> Controller {
     Controller::new_running(CONFIG, 0, 0)
 }
 
-/// The header, sent once at start-up with polled transmit. Not inlined, so
-/// its buffer lives on the stack only while it runs.
+/// The controller, built at compile time into `.data`. On the loop's stack
+/// it cost its own 576 bytes plus the configuration's image in `.data` and
+/// the temporaries of building it: the RAM never touched was 201 B of 2048
+/// (measured in simavr, docs/firmware.md "RAM, measured").
+static mut CONTROLLER: Controller = new_controller();
+
+/// The header, sent once at start-up with polled transmit, byte by byte as
+/// it is encoded: no line buffer on the stack.
 #[inline(never)]
 fn send_header(reset_flags: u8, start: controllers::Mode) {
-    let mut buf = [0u8; 320];
     let header = Header {
         firmware: concat!("firmware-avr/", env!("CARGO_PKG_VERSION")),
         rig_id: RIG_ID,
@@ -85,11 +90,7 @@ fn send_header(reset_flags: u8, start: controllers::Mode) {
         swing_up: CONFIG.swing_up.is_some(),
         reset_flags,
     };
-    if let Some(n) = telemetry::encode_header(&header, &mut buf) {
-        if let Some(line) = buf.get(..n) {
-            uart::send_blocking(line);
-        }
-    }
+    telemetry::stream_header(&header, &mut uart::Polled);
 }
 
 #[avr_device::entry]
@@ -104,10 +105,7 @@ fn main() -> ! {
     uart::init(&dp.USART0);
     encoders::init_interrupts(&dp.EXINT);
 
-    // The header first, from a frame of its own: its 320-byte buffer and
-    // the control loop's frame (the Controller) are never on the stack
-    // together. Summed, they met .bss in the swing-up build (the firmware
-    // sent its header and nothing after it in simavr).
+    // The header first, from a frame of its own, then the loop's frame.
     send_header(reset_flags, START_MODE);
     control_loop(&dp.TC1)
 }
@@ -115,7 +113,9 @@ fn main() -> ! {
 /// The control loop, in its own frame (see `main`).
 #[inline(never)]
 fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
-    let mut controller = new_controller();
+    // SAFETY: the one reference to CONTROLLER, taken once here in a loop
+    // that never returns; no interrupt handler touches it.
+    let controller = unsafe { &mut *core::ptr::addr_of_mut!(CONTROLLER) };
     if controller.mode() != START_MODE {
         // The header said otherwise: never run a firmware that lies.
         panic!();

@@ -1,5 +1,5 @@
 //! USART0 at the contract's 1 Mbaud: the header sent polled at start-up,
-//! then every line through a 256-byte ring that the data-register-empty
+//! then every line through a 128-byte ring that the data-register-empty
 //! interrupt drains, so the control loop never waits on the UART.
 
 use avr_device::atmega328p::USART0;
@@ -13,8 +13,14 @@ const UBRR: u16 = (F_CPU_HZ / (8 * BAUD) - 1) as u16;
 const _: () = assert!(F_CPU_HZ % (8 * BAUD) == 0, "the baud rate must be exact at 16 MHz with U2X0");
 
 // The transmit ring: `TX_HEAD` written by the main loop only, `TX_TAIL`
-// by USART_UDRE only; one slot stays empty, so 255 bytes fit.
-const TX_SIZE: usize = 256;
+// by USART_UDRE only; one slot stays empty, so 127 bytes fit: a period's
+// worst case, a record and an event line (67 + 53 bytes), with the ring
+// empty again within 1.2 ms at 1 Mbaud. 256 bytes cost the RAM the stack
+// needs (docs/firmware.md, "RAM").
+const TX_SIZE: usize = 128;
+const TX_MASK: u8 = (TX_SIZE - 1) as u8;
+const _: () = assert!(TX_SIZE.is_power_of_two() && TX_SIZE <= 256);
+const _: () = assert!(controllers::telemetry::MAX_RECORD_LEN + controllers::telemetry::MAX_EVENT_LEN < TX_SIZE);
 static TX_BUF: Shared<[u8; TX_SIZE]> = Shared::new([0; TX_SIZE]);
 static TX_HEAD: Shared<u8> = Shared::new(0);
 static TX_TAIL: Shared<u8> = Shared::new(0);
@@ -41,7 +47,7 @@ pub fn init(usart: &USART0) {
 
 /// Free bytes in the ring.
 fn tx_free() -> u8 {
-    255 - TX_HEAD.get().wrapping_sub(TX_TAIL.get())
+    TX_MASK - (TX_HEAD.get().wrapping_sub(TX_TAIL.get()) & TX_MASK)
 }
 
 /// Queues a whole line or nothing; false when it does not fit.
@@ -51,10 +57,10 @@ pub fn queue(line: &[u8]) -> bool {
     }
     let mut head = TX_HEAD.get();
     for &b in line {
-        // SAFETY: `head` is a u8 and the buffer has 256 bytes; the ISR only
-        // reads slots between tail and head, which this loop does not touch.
+        // SAFETY: `head` ≤ TX_MASK indexes the ring; the ISR only reads
+        // slots between tail and head, which this loop does not touch.
         unsafe { core::ptr::write_volatile(tx_buf_ptr().add(head as usize), b) };
-        head = head.wrapping_add(1);
+        head = head.wrapping_add(1) & TX_MASK;
     }
     // Publish the bytes, then let the data-register-empty interrupt send.
     TX_HEAD.set(head);
@@ -76,17 +82,21 @@ fn USART_UDRE() {
         usart.ucsr0b().write(|w| w.txen0().set_bit());
         return;
     }
-    // SAFETY: u8 index into the 256-byte ring.
+    // SAFETY: `tail` ≤ TX_MASK indexes the ring.
     let b = unsafe { core::ptr::read_volatile(tx_buf_ptr().add(tail as usize)) };
     usart.udr0().write(|w| w.set(b));
-    TX_TAIL.set(tail.wrapping_add(1));
+    TX_TAIL.set(tail.wrapping_add(1) & TX_MASK);
 }
 
-/// Polled transmit, for the header at start-up (before the ring is in use).
-pub fn send_blocking(line: &[u8]) {
-    let usart = usart();
-    for &b in line {
+/// Polled transmit, as a byte sink: the header's way out at start-up,
+/// before the ring is in use.
+pub struct Polled;
+
+impl controllers::telemetry::ByteSink for Polled {
+    fn put(&mut self, byte: u8) {
+        let usart = usart();
         while usart.ucsr0a().read().udre0().bit_is_clear() {}
-        usart.udr0().write(|w| w.set(b));
+        usart.udr0().write(|w| w.set(byte));
     }
 }
+

@@ -126,6 +126,31 @@ fn the_start_up_sequence_runs_on_the_firmware_as_flashed() {
     // Every mode's step, the stillness check's included, within the latency budget.
     assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_max, p.deadline_cycles);
     assert_eq!(p.pwm_periods_off, 0, "worst {} cycles", p.pwm_high_error_max_cycles);
+    // RAM: the static part is the ELF's .data + .bss (read here from its
+    // section headers), the rest splits into the stack's peak and what it
+    // never touched, which must be the contract's headroom.
+    assert_eq!(p.static_ram_bytes, section_size(&startup, ".data") + section_size(&startup, ".bss"));
+    assert_eq!(p.static_ram_bytes + p.stack_peak_bytes + p.ram_free_bytes, 2048);
+    assert!(p.stack_peak_bytes > 64, "the start-up sequence used {} B of stack", p.stack_peak_bytes);
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+    let c = o.criteria.iter().find(|c| c.name == "firmware_ram_free_bytes").expect("every PIL run checks the headroom");
+    assert!(c.pass && c.value == serde_json::json!(p.ram_free_bytes), "{c:?}");
+}
+
+/// The size of section `name` of an ELF32 little-endian file.
+fn section_size(elf: &std::path::Path, name: &str) -> u32 {
+    let b = std::fs::read(elf).unwrap();
+    let u16_at = |o: usize| u16::from_le_bytes([b[o], b[o + 1]]) as usize;
+    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    let (shoff, shentsize, shnum, shstrndx) = (u32_at(0x20) as usize, u16_at(0x2e), u16_at(0x30), u16_at(0x32));
+    let strtab = u32_at(shoff + shstrndx * shentsize + 0x10) as usize;
+    (0..shnum)
+        .map(|i| shoff + i * shentsize)
+        .find(|&h| {
+            let at = strtab + u32_at(h) as usize;
+            b[at..].split(|&c| c == 0).next() == Some(name.as_bytes())
+        })
+        .map_or(0, |h| u32_at(h + 0x14))
 }
 
 #[test]

@@ -66,9 +66,9 @@ pub fn print_table(entries: &[Entry]) {
                 }
                 if let Some(p) = &o.pil {
                     println!(
-                        "    PIL: step max {} cycles (deadline {}, missed {}), INT0/INT1 latency max {}/{} cycles, {} records, {} damaged",
+                        "    PIL: step max {} cycles (deadline {}, missed {}), INT0/INT1 latency max {}/{} cycles, {} records, {} damaged, RAM free {} B (stack peak {} B)",
                         p.step_cycles_running_max.max(p.step_cycles_max), p.deadline_cycles, p.missed_deadlines,
-                        p.int0_latency_max_cycles, p.int1_latency_max_cycles, p.records, p.damaged_lines
+                        p.int0_latency_max_cycles, p.int1_latency_max_cycles, p.records, p.damaged_lines, p.ram_free_bytes, p.stack_peak_bytes
                     );
                 }
             }

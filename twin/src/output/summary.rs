@@ -104,6 +104,13 @@ pub fn print_pil(p: &PilReport) {
         "  control step: mean {:.0} / max {} cycles in RUNNING (max {} overall); deadline {} cycles, missed {}",
         p.step_cycles_running_mean, p.step_cycles_running_max, p.step_cycles_max, p.deadline_cycles, p.missed_deadlines
     );
+    println!(
+        "  RAM: {} B static, stack peak {} B, {} B never touched (of 2048; at least {} required)",
+        p.static_ram_bytes,
+        p.stack_peak_bytes,
+        p.ram_free_bytes,
+        controllers::firmware::MIN_FREE_RAM_BYTES
+    );
     if p.step_cycles_swinging_max > 0 {
         println!("  control step in SWINGING_UP: mean {:.0} / max {} cycles", p.step_cycles_swinging_mean, p.step_cycles_swinging_max);
     }

@@ -370,9 +370,19 @@ impl<'s> Sim<'s> {
             while self.step(&mut fan)? {}
         }
         let wall_time_s = wall.elapsed().as_secs_f64();
-        let criteria = evaluate(&sc.criteria, &metrics);
-        let pass = criteria.iter().all(|c| c.pass);
+        let mut criteria = evaluate(&sc.criteria, &metrics);
         let pil = self.data.board.finish()?;
+        if let Some(p) = &pil {
+            // Every firmware run: the stack must leave its headroom.
+            let min = controllers::firmware::MIN_FREE_RAM_BYTES;
+            criteria.push(CriterionResult {
+                name: "firmware_ram_free_bytes".into(),
+                pass: p.ram_free_bytes >= min,
+                value: serde_json::json!(p.ram_free_bytes),
+                limit: serde_json::json!(min),
+            });
+        }
+        let pass = criteria.iter().all(|c| c.pass);
         let steps = self.data.n;
         Ok(RunOutcome { metrics, criteria, pass, steps, wall_time_s, simulated_s: secs(steps * self.data.dt_ns), events: self.data.events, pil })
     }

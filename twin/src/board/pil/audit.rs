@@ -61,6 +61,12 @@ pub struct PilReport {
     pub pwm_periods_off: u64,
     pub pwm_high_error_max_cycles: u64,
     pub pwm_pulses: u64,
+    /// RAM: `.data` + `.bss`, the stack's high-water mark since reset (the
+    /// RAM above the static data is painted at load), and the bytes between
+    /// the two that were never touched; all in bytes of the 2048.
+    pub static_ram_bytes: u32,
+    pub stack_peak_bytes: u32,
+    pub ram_free_bytes: u32,
     pub avr_cycles: u64,
     /// Simulated AVR cycles per wall second of the simulator alone.
     pub avr_cycles_per_s: f64,

@@ -43,6 +43,9 @@ mod boot;
 mod uart;
 
 pub use audit::PilReport;
+
+/// The ATmega328P's first SRAM address (below it: registers and I/O).
+const SRAM_START: u32 = 0x100;
 pub use boot::read_header;
 
 /// The contract's pin as simavr names it.
@@ -319,6 +322,10 @@ impl Board for FirmwareBoard {
             }
             rep.missed_encoder_edges += l.missed;
         }
+        let ram = self.avr.stack_usage();
+        rep.static_ram_bytes = ram.static_end.saturating_sub(SRAM_START);
+        rep.stack_peak_bytes = ram.peak_bytes();
+        rep.ram_free_bytes = ram.free_bytes();
         rep.avr_cycles = self.avr.cycle();
         rep.avr_cycles_per_s = if self.avr_wall_s > 0.0 { self.avr.cycle() as f64 / self.avr_wall_s } else { 0.0 };
         Ok(Some(rep.clone()))
