@@ -11,6 +11,11 @@ use crate::sample::{Observer, Sample};
 pub const DEFAULT_SETTLE_BAND_THETA_RAD: f64 = 0.02;
 pub const DEFAULT_SETTLE_BAND_X_M: f64 = 0.02;
 
+/// The steady-state window starts this long after the latest catch: the
+/// catch's transient (from 5° in the default scenario) is over by then, and
+/// what is left is the limit cycle the user sees on the rig.
+pub const STEADY_FROM_CATCH_S: f64 = 5.0;
+
 /// Running figures over the balancing window: from the moment the controller
 /// balances (t = 0 for `lqr`, the catch for `supervisor`) to the end or the kill.
 #[derive(Debug, Clone, Serialize)]
@@ -44,6 +49,11 @@ pub struct Metrics {
     pub last_catch_s: Option<f64>,
     /// Time at the duty cap while swinging up, s.
     pub swing_saturated_s: f64,
+    /// ∫x², ∫θ² and the time over the steady window (from
+    /// [`STEADY_FROM_CATCH_S`] after the latest catch), restarted by a catch.
+    steady_x2: f64,
+    steady_theta2: f64,
+    steady_s: f64,
     was_balancing: bool,
 }
 
@@ -70,6 +80,9 @@ impl Metrics {
             catches: 0,
             last_catch_s: None,
             swing_saturated_s: 0.0,
+            steady_x2: 0.0,
+            steady_theta2: 0.0,
+            steady_s: 0.0,
             was_balancing: false,
         }
     }
@@ -96,6 +109,7 @@ impl Metrics {
             if s.balancing && !self.was_balancing {
                 self.catches += 1;
                 self.last_catch_s = Some(s.t_s - dt_s);
+                (self.steady_x2, self.steady_theta2, self.steady_s) = (0.0, 0.0, 0.0);
             }
             self.was_balancing = s.balancing;
             if !s.balancing && s.saturated {
@@ -113,6 +127,12 @@ impl Metrics {
         if s.saturated {
             self.saturated_s += dt_s;
         }
+        if self.last_catch_s.is_some_and(|c| s.t_s - dt_s >= c + STEADY_FROM_CATCH_S - 1e-9) {
+            let dx = st.x_m - self.x_ref_m;
+            self.steady_x2 += dx * dx * dt_s;
+            self.steady_theta2 += theta * theta * dt_s;
+            self.steady_s += dt_s;
+        }
         if theta.abs() > self.band_theta_rad || (st.x_m - self.x_ref_m).abs() > self.band_x_m {
             self.last_outside_s = Some(s.t_s);
         }
@@ -125,6 +145,22 @@ impl Metrics {
             (Some(t), None) if self.was_balancing => self.end_s - t,
             _ => 0.0,
         }
+    }
+
+    /// RMS of x − x_ref over the steady window, m; `None` when the run
+    /// never balanced that long after its latest catch or was killed.
+    pub fn steady_rms_x_m(&self) -> Option<f64> {
+        (self.steady_s > 0.0 && self.killed_at_s.is_none()).then(|| (self.steady_x2 / self.steady_s).sqrt())
+    }
+
+    /// RMS of θ over the steady window, rad (see [`Metrics::steady_rms_x_m`]).
+    pub fn steady_rms_theta_rad(&self) -> Option<f64> {
+        (self.steady_s > 0.0 && self.killed_at_s.is_none()).then(|| (self.steady_theta2 / self.steady_s).sqrt())
+    }
+
+    /// The steady window's length, s.
+    pub fn steady_s(&self) -> f64 {
+        self.steady_s
     }
 
     /// Time from the start of balancing until the state entered the settle
@@ -200,4 +236,59 @@ pub fn evaluate(c: &Criteria, m: &Metrics) -> Vec<CriterionResult> {
         push("max_track_used_m", m.track_used_m <= limit, json!(m.track_used_m), json!(limit));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t_s: f64, x_m: f64, theta_rad: f64, balancing: bool, kill_reason: Option<&'static str>) -> Sample {
+        Sample {
+            t_s,
+            dt_s: 0.001,
+            state: model::State { theta_rad, theta_dot_rad_s: 0.0, x_m, x_dot_m_s: 0.0 },
+            force_n: 0.0,
+            duty: 0,
+            current_a: 0.0,
+            voltage_v: 0.0,
+            mode: None,
+            estimate: None,
+            cart_counts: 0,
+            pendulum_counts: 0,
+            limit_switch: false,
+            balancing,
+            kill_reason,
+            saturated: false,
+            disturbance_n: 0.0,
+            hand_torque_n_m: 0.0,
+        }
+    }
+
+    /// 2 s swinging, then balancing from t = 2 s: x is 0.3 m during the
+    /// catch's first 5 s, then a ±0.01 m square wave; θ ±0.004 rad.
+    fn run(until_s: f64, kill_at_s: Option<f64>) -> Metrics {
+        let mut m = Metrics::new(&Criteria::default(), 0.0);
+        for i in 1..=(until_s * 1000.0).round() as u64 {
+            let t = i as f64 * 1e-3;
+            let balancing = t > 2.0;
+            let steady = t > 7.0;
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let (x, th) = if steady { (0.01 * sign, 0.004 * sign) } else { (0.3, 0.1) };
+            let kill = kill_at_s.filter(|&k| (t - k).abs() < 5e-4).map(|_| "angle");
+            m.sample(&sample(t, x, th, balancing, kill));
+        }
+        m
+    }
+
+    #[test]
+    fn the_steady_rms_starts_five_seconds_after_the_catch() {
+        let m = run(20.0, None);
+        assert!((m.steady_rms_x_m().unwrap() - 0.01).abs() < 1e-12, "{:?}", m.steady_rms_x_m());
+        assert!((m.steady_rms_theta_rad().unwrap() - 0.004).abs() < 1e-12);
+        assert!((m.steady_s() - 13.0).abs() < 1e-6, "{}", m.steady_s());
+        // Not yet 5 s after the catch: no steady figure.
+        assert_eq!(run(6.5, None).steady_rms_x_m(), None);
+        // Killed: none either.
+        assert_eq!(run(20.0, Some(15.0)).steady_rms_x_m(), None);
+    }
 }

@@ -158,7 +158,11 @@ fn the_fast_path_gives_the_rapier_campaigns_verdict_and_distributions() {
     assert_eq!(x["failures_rerun"].as_u64(), Some(failed), "every failure is re-run");
     // 2 % of 120 runs is below the 20-run floor.
     assert!((x["sample_fraction"].as_f64().unwrap() - 20.0 / 120.0).abs() < 1e-12);
-    assert_eq!(x["runs"].as_array().unwrap().len() as u64, failed + x["sampled_rerun"].as_u64().unwrap());
+    let borderline = x["borderline_rerun"].as_u64().unwrap();
+    assert_eq!(x["runs"].as_array().unwrap().len() as u64, failed + borderline + x["sampled_rerun"].as_u64().unwrap());
+    // Every pass within 80 % of the 0.2 m limit is re-run.
+    let near = fast["records"].as_array().unwrap().iter().filter(|r| r["pass"] == Value::Bool(true) && r["max_abs_x_m"].as_f64().unwrap() >= 0.16).count() as u64;
+    assert!(near > 0 && borderline >= near, "{borderline} borderline re-runs, {near} passes beyond 0.16 m");
     // A re-run on rapier is the rapier campaign's run, bit for bit.
     let records = rapier["records"].as_array().unwrap();
     for r in x["runs"].as_array().unwrap() {

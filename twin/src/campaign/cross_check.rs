@@ -16,6 +16,12 @@ use super::{Campaign, CampaignPlant, Progress, RunRecord, run_indices};
 use crate::error::TwinError;
 use crate::rng::Rng;
 
+/// A pass whose max |x| or max |θ| reaches this fraction of its limit is
+/// re-run on rapier, every one. Measured on the seed's builder gains, 10 000
+/// runs, seed 1: of the 24 runs that pass on the fast path and fail on
+/// rapier, 20 had max |x| ≥ 0.8 of the 0.30 m limit (the lowest 0.193 m).
+pub const BORDERLINE_FRACTION: f64 = 0.8;
+
 /// Fewest runs the random sample aims at on a small campaign.
 pub const MIN_SAMPLE_RUNS: f64 = 20.0;
 
@@ -25,7 +31,9 @@ pub const MIN_SAMPLE_RUNS: f64 = 20.0;
 pub enum Reason {
     /// It failed on the analytic plant.
     Failed,
-    /// It is in the random sample.
+    /// It passed within [`BORDERLINE_FRACTION`] of a limit: where verdicts flip.
+    Borderline,
+    /// It is in the random sample of the other passes.
     Sampled,
 }
 
@@ -57,8 +65,9 @@ impl CrossCheckRun {
 /// and the converged reference (RK4 at 25 µs) disagree on 3 verdicts, the
 /// fast path (RK4 at 1 ms) and the reference on 3 as well (docs/validate.md).
 /// What must agree is the campaign's verdict: the rapier campaign's pass
-/// rate is estimated from the re-runs (two-phase sampling: every failure,
-/// a random sample of the passes), and a campaign the fast path calls safe
+/// rate is estimated from the re-runs (stratified: every failure and every
+/// borderline pass re-run, a random sample of the other passes), and a
+/// campaign the fast path calls safe
 /// fails when that estimate is not [`SAFE_SIGMAS`] standard errors above
 /// the minimum (too close to call on the fast path), or when the sample
 /// shows a systematic bias in max |x| (a model difference, not chaos).
@@ -67,6 +76,8 @@ pub struct CrossCheck {
     /// The fraction of passing runs sampled (besides every failure).
     pub sample_fraction: f64,
     pub failures_rerun: u64,
+    #[serde(default)]
+    pub borderline_rerun: u64,
     pub sampled_rerun: u64,
     /// Runs whose verdict differs between the plants (reported; see above).
     pub verdict_flips: Vec<u64>,
@@ -89,11 +100,13 @@ pub struct CrossCheck {
 }
 
 /// The fast path calls gains safe only when the estimated rapier pass rate
-/// is this many standard errors above the minimum. Measured on the seed,
-/// 10 000 runs, seed 1: the fast path passed 99.04 %, rapier 98.99 % — the
-/// same plant statistically (19 verdicts flipped one way, 24 the other) but
-/// on either side of 99 %; the cross-check's 99.23 ± 0.50 % then refuses
-/// to call it, which is rapier's verdict.
+/// is this many standard errors above the minimum: the estimate's own, and
+/// the campaign's binomial error √(p(1−p)/N). Measured on the seed's
+/// builder gains, 10 000 runs, seed 1: the fast path passed 99.04 %, rapier
+/// 98.99 %, and the cross-check estimated rapier's 99.02 %. The same plant
+/// statistically, on either side of 99 % by a few runs; with the binomial
+/// error (0.10 %) the fast path refuses to call it, and rapier's verdict
+/// is NOT SAFE too.
 pub const SAFE_SIGMAS: f64 = 1.0;
 /// Confidence of the bias test, in standard errors.
 pub const SIGMAS: f64 = 3.0;
@@ -123,11 +136,15 @@ pub fn cross_check(campaign: &Campaign, records: &[RunRecord], jobs: usize, prog
         return Ok(Vec::new());
     };
     let fraction = effective_fraction(cross_check_fraction, campaign.runs);
+    let lim = &campaign.limits;
+    let borderline = |r: &RunRecord| r.max_abs_x_m >= BORDERLINE_FRACTION * lim.max_abs_x_m || r.max_abs_theta_rad >= BORDERLINE_FRACTION * lim.max_abs_theta_rad;
     let chosen: Vec<(&RunRecord, Reason)> = records
         .iter()
         .filter_map(|r| {
             if !r.pass {
                 Some((r, Reason::Failed))
+            } else if borderline(r) {
+                Some((r, Reason::Borderline))
             } else if sampled(campaign.seed, r.index, fraction) {
                 Some((r, Reason::Sampled))
             } else {
@@ -166,25 +183,30 @@ pub fn summarise(sample_fraction: f64, mut runs: Vec<CrossCheckRun>, records: &[
     let n = records.len().max(1) as f64;
     let n_pass = records.iter().filter(|r| r.pass).count() as f64;
     let sampled: Vec<&CrossCheckRun> = runs.iter().filter(|r| r.reason == Reason::Sampled).collect();
-    let failed_rapier_pass = runs.iter().filter(|r| r.reason == Reason::Failed && r.rapier_pass).count() as f64;
-    // Of the analytic passes, the share rapier passes too: from the sample
-    // (Laplace's rule for the error, so a clean sample still has one).
+    // Failures and borderline passes are all re-run: counted exactly.
+    let exact_rapier_pass = runs.iter().filter(|r| r.reason != Reason::Sampled && r.rapier_pass).count() as f64;
+    let n_borderline = runs.iter().filter(|r| r.reason == Reason::Borderline).count() as f64;
+    // Of the other passes, the share rapier passes too, from the sample.
+    let n_far = (n_pass - n_borderline).max(0.0);
     let ns = sampled.len() as f64;
     let ks = sampled.iter().filter(|r| r.rapier_pass).count() as f64;
     let q = if ns > 0.0 { ks / ns } else { 1.0 };
-    let q_err = (ks + 1.0) / (ns + 2.0);
-    let fpc = if n_pass > 0.0 { (1.0 - ns / n_pass).max(0.0) } else { 0.0 };
-    let rapier_pass_rate = n_pass / n * q + failed_rapier_pass / n;
-    let rapier_pass_rate_se = n_pass / n * (q_err * (1.0 - q_err) / (ns + 1.0) * fpc).sqrt();
+    let fpc = if n_far > 0.0 { (1.0 - ns / n_far).max(0.0) } else { 0.0 };
+    let rapier_pass_rate = (n_far * q + exact_rapier_pass) / n;
+    let rapier_pass_rate_se = if ns > 1.0 { n_far / n * (q * (1.0 - q) / (ns - 1.0) * fpc).sqrt() } else { 0.0 };
+    // The campaign's own binomial error: within it of the minimum, the
+    // verdict is the luck of the draws, and the fast path does not call it.
+    let campaign_se = (rapier_pass_rate * (1.0 - rapier_pass_rate) / n).sqrt();
+    let decision_se = (rapier_pass_rate_se.powi(2) + campaign_se.powi(2)).sqrt();
     let d: Vec<f64> = sampled.iter().map(|r| r.rapier_max_abs_x_m - r.analytic_max_abs_x_m).collect();
     let (bias, bias_se) = mean_and_se(&d);
     let analytic_pass_rate = n_pass / n;
     let mut disagreements = Vec::new();
-    if analytic_pass_rate >= min_pass_rate && rapier_pass_rate - SAFE_SIGMAS * rapier_pass_rate_se < min_pass_rate {
+    if analytic_pass_rate >= min_pass_rate && rapier_pass_rate - SAFE_SIGMAS * decision_se < min_pass_rate {
         disagreements.push(format!(
-            "the re-runs put the rapier campaign's pass rate at {:.2} ± {:.2} %, too close to the minimum {:.2} % to call safe on the fast path (which has {:.2} %)",
+            "the re-runs put the rapier campaign's pass rate at {:.2} % (± {:.2} % with the campaign's own binomial error), too close to the minimum {:.2} % to call safe on the fast path (which has {:.2} %)",
             100.0 * rapier_pass_rate,
-            100.0 * rapier_pass_rate_se,
+            100.0 * decision_se,
             100.0 * min_pass_rate,
             100.0 * analytic_pass_rate
         ));
@@ -201,6 +223,7 @@ pub fn summarise(sample_fraction: f64, mut runs: Vec<CrossCheckRun>, records: &[
     CrossCheck {
         sample_fraction,
         failures_rerun: runs.iter().filter(|r| r.reason == Reason::Failed).count() as u64,
+        borderline_rerun: n_borderline as u64,
         sampled_rerun: sampled.len() as u64,
         verdict_flips: runs.iter().filter(|r| !r.agrees()).map(|r| r.index).collect(),
         analytic_pass_rate,
@@ -253,6 +276,8 @@ mod tests {
             time_to_catch_s: None,
             track_used_m: None,
             catches: None,
+            steady_rms_x_m: None,
+            steady_rms_theta_rad: None,
         }
     }
 
@@ -269,14 +294,17 @@ mod tests {
         }
     }
 
-    /// 1000 runs, 10 failures (all re-run; rapier passes one), every 10th
-    /// run (a pass) sampled, the first `flips_in_sample` failing on rapier.
+    /// 1000 runs, 10 failures (all re-run; rapier passes one), 10 borderline
+    /// passes (all re-run; rapier fails one), every 10th run (a pass)
+    /// sampled, the first `flips_in_sample` failing on rapier.
     fn campaign(flips_in_sample: u64, bias_m: f64, min_pass_rate: f64) -> CrossCheck {
         let records: Vec<RunRecord> = (0..1000).map(|i| record(i, i % 100 != 7)).collect();
         let mut runs = Vec::new();
         for r in &records {
             if !r.pass {
                 runs.push(rerun(r.index, Reason::Failed, false, r.index == 7, 0.0));
+            } else if r.index % 100 == 3 {
+                runs.push(rerun(r.index, Reason::Borderline, true, r.index != 3, 0.0));
             } else if r.index % 10 == 0 {
                 let k = r.index / 10;
                 // Noise of ±1 cm about the bias.
@@ -290,12 +318,12 @@ mod tests {
     #[test]
     fn chaos_like_flips_do_not_fail_a_campaign_but_a_low_rapier_pass_rate_does() {
         let quiet = campaign(1, 0.0, 0.95);
-        assert_eq!(quiet.failures_rerun, 10);
-        assert_eq!(quiet.sampled_rerun, 100);
-        assert_eq!(quiet.verdict_flips, vec![0, 7]);
+        assert_eq!((quiet.failures_rerun, quiet.borderline_rerun, quiet.sampled_rerun), (10, 10, 100));
+        assert_eq!(quiet.verdict_flips, vec![0, 3, 7]);
         assert!((quiet.analytic_pass_rate - 0.99).abs() < 1e-12);
-        // 0.99·99/100 + 1/1000
-        assert!((quiet.rapier_pass_rate - 0.9811).abs() < 1e-9, "{}", quiet.rapier_pass_rate);
+        // (980 other passes · 99/100 + 9 borderline + 1 failure) / 1000
+        assert!((quiet.rapier_pass_rate - 0.9802).abs() < 1e-9, "{}", quiet.rapier_pass_rate);
+        assert!((quiet.rapier_pass_rate_se - 0.98 * (0.99f64 * 0.01 / 99.0 * (1.0 - 100.0 / 980.0)).sqrt()).abs() < 1e-12);
         assert!(quiet.disagreements.is_empty(), "{:?}", quiet.disagreements);
         let bad = campaign(30, 0.0, 0.95);
         assert!(bad.rapier_pass_rate < 0.8);
@@ -306,6 +334,11 @@ mod tests {
         let close = campaign(1, 0.0, 0.98);
         assert_eq!(close.disagreements.len(), 1, "{:?}", close.disagreements);
         assert!(close.disagreements[0].contains("too close"));
+        // A clean sample: the estimate is the exact strata plus the sample,
+        // no error left to hold against a design with margin.
+        let clean = campaign(0, 0.0, 0.98);
+        assert!((clean.rapier_pass_rate - 0.99).abs() < 1e-9 && clean.rapier_pass_rate_se == 0.0, "{clean:?}");
+        assert!(clean.disagreements.is_empty(), "{:?}", clean.disagreements);
         // Already failing on the fast path: nothing to add.
         assert!(campaign(1, 0.0, 0.995).disagreements.is_empty());
     }

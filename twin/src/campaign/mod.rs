@@ -238,6 +238,12 @@ pub struct RunRecord {
     /// Swing-up runs: how many catches (more than one: a catch was lost).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub catches: Option<u32>,
+    /// RMS of x and θ from 5 s after the latest catch to the end (absent:
+    /// killed, or not balanced that long).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_rms_x_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_rms_theta_rad: Option<f64>,
 }
 
 /// The scenario of run `index`: everything drawn from (seed, index).
@@ -368,6 +374,8 @@ pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) ->
         time_to_catch_s: swings_up.then_some(m.balancing_from_s).flatten(),
         track_used_m: swings_up.then_some(m.track_used_m),
         catches: swings_up.then_some(m.catches),
+        steady_rms_x_m: m.steady_rms_x_m(),
+        steady_rms_theta_rad: m.steady_rms_theta_rad(),
     })
 }
 

@@ -139,6 +139,8 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     distributions.insert("max_abs_theta_rad".to_string(), distribution(&col(&|r| Some(r.max_abs_theta_rad)), 20));
     distributions.insert("max_abs_force_n".to_string(), distribution(&col(&|r| Some(r.max_abs_force_n)), 20));
     distributions.insert("time_in_saturation_s".to_string(), distribution(&col(&|r| Some(r.time_in_saturation_s)), 20));
+    distributions.insert("steady_rms_x_m".to_string(), distribution(&col(&|r| r.steady_rms_x_m), 20));
+    distributions.insert("steady_rms_theta_rad".to_string(), distribution(&col(&|r| r.steady_rms_theta_rad), 20));
     if campaign.swing_up.is_some() {
         distributions.insert("time_to_catch_s".to_string(), distribution(&col(&|r| r.time_to_catch_s), 20));
         distributions.insert("track_used_m".to_string(), distribution(&col(&|r| r.track_used_m), 20));

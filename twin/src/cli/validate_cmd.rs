@@ -186,8 +186,9 @@ fn campaign_plant(a: &CampaignArgs, limits: &CampaignLimits) -> Result<CampaignP
 
 fn print_cross_check(x: &CrossCheck) {
     println!(
-        "  rapier cross-check: {} failures and {} sampled passes ({:.1} %) re-run on rapier",
+        "  rapier cross-check: {} failures, {} borderline passes (≥ 80 % of a limit) and {} sampled passes ({:.1} % of the others) re-run on rapier",
         x.failures_rerun,
+        x.borderline_rerun,
         x.sampled_rerun,
         100.0 * x.sample_fraction,
     );

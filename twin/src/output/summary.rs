@@ -20,6 +20,9 @@ pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
         "max_abs_x_m": m.max_abs_x_m,
         "max_abs_theta_rad": m.max_abs_theta_rad,
         "max_abs_force_n": m.max_abs_force_n,
+        "steady_rms_x_m": m.steady_rms_x_m(),
+        "steady_rms_theta_rad": m.steady_rms_theta_rad(),
+        "steady_s": m.steady_s(),
         "time_in_saturation_s": m.saturated_s,
         "balancing_from_s": m.balancing_from_s,
         "track_used_m": m.track_used_m,
@@ -78,6 +81,9 @@ pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
     }
     println!("  max |θ|        {:.4} rad ({:.2}°)", m.max_abs_theta_rad, m.max_abs_theta_rad.to_degrees());
     println!("  max |F|        {:.4} N", m.max_abs_force_n);
+    if let (Some(x), Some(th)) = (m.steady_rms_x_m(), m.steady_rms_theta_rad()) {
+        println!("  steady RMS     x {:.2} mm, θ {:.2} mrad (the last {:.1} s, from {} s after the catch)", x * 1e3, th * 1e3, m.steady_s(), crate::metrics::STEADY_FROM_CATCH_S);
+    }
     println!("  at the duty cap {:.3} s", m.saturated_s);
     println!("  final x {:+.4} m, θ {:+.4} rad", m.final_x_m, m.final_theta_rad);
     match (&m.kill_reason, m.killed_at_s) {
