@@ -10,6 +10,10 @@
 #   swingup-flipped.elf, swingup-low.elf  the same with the energy gain's
 #                   sign flipped / the energy target 30 % low: the PIL suite
 #                   must catch both
+#   quiet.elf       `start-running` with the tuned gains
+#                   (model/rigs/seed/gains-quiet.toml, `twin tune`)
+#   quiet-1khz.elf  the same for the 1 kHz loop (gains-quiet-1khz.toml,
+#                   `twin tune --period 0.001`: the loop runs at 1 ms)
 # Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -28,6 +32,8 @@ build() { # name features [env...]
 }
 build startup ""
 build balance start-running
+build quiet start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet.toml"
+build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
 # K with every sign flipped, stamped for the same rig.
 neg="$out/wrong-sign-gains.toml"
 awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n = split(line, v, ", ");

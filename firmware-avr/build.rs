@@ -86,16 +86,21 @@ fn main() {
     }
     let gains_path = gains.source.clone();
 
-    // The loop runs at the rig's control period; a discrete gain must have
-    // been designed for exactly that period.
-    let period_s = hardware.control.period_s.value;
-    if let Some(p) = gains.period_s {
-        if (p - period_s).abs() > 1e-12 {
-            fail(format!("{gains_path}: designed for a {p} s period, but rig.toml's control.period_s is {period_s} s"));
+    // The loop runs at the period the gains were designed for (a 1 kHz
+    // design flashes a 1 kHz loop); a continuous-time gain at the rig's.
+    let rig_period_s = hardware.control.period_s.value;
+    let period_s = match gains.period_s {
+        Some(p) => {
+            if (p - rig_period_s).abs() > 1e-12 {
+                println!("cargo:warning={gains_path}: designed for a {p} s period: the loop runs at it, not at rig.toml's {rig_period_s} s");
+            }
+            p
         }
-    } else {
-        println!("cargo:warning={gains_path}: a continuous-time gain, flashed for the {period_s} s loop");
-    }
+        None => {
+            println!("cargo:warning={gains_path}: a continuous-time gain, flashed for the {rig_period_s} s loop");
+            rig_period_s
+        }
+    };
 
     let mut config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
         .unwrap_or_else(|e| fail(format!("{}: {e}", rig_dir.display())));

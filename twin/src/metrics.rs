@@ -235,6 +235,15 @@ pub fn evaluate(c: &Criteria, m: &Metrics) -> Vec<CriterionResult> {
     if let Some(limit) = c.max_track_used_m {
         push("max_track_used_m", m.track_used_m <= limit, json!(m.track_used_m), json!(limit));
     }
+    // No steady window (killed, or not balanced that long): failed.
+    if let Some(limit) = c.max_steady_rms_x_m {
+        let v = m.steady_rms_x_m();
+        push("max_steady_rms_x_m", v.is_some_and(|v| v <= limit), json!(v), json!(limit));
+    }
+    if let Some(limit) = c.max_steady_rms_theta_rad {
+        let v = m.steady_rms_theta_rad();
+        push("max_steady_rms_theta_rad", v.is_some_and(|v| v <= limit), json!(v), json!(limit));
+    }
     out
 }
 

@@ -66,6 +66,46 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
 }
 
 #[test]
+fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
+    let Some(quiet) = elf("quiet") else { return };
+    let sil = setup("quiet-balance.toml");
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&quiet).unwrap());
+    // The scenario's criteria include the steady RMS of x (1 cm) and θ (one count).
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_running_max, p.deadline_cycles);
+    assert_eq!((p.damaged_lines, p.missing_records, p.dropped_records), (0, 0, 0));
+    let (s, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
+    assert!(s.pass, "{:?}", s.criteria);
+    let a = agreement::agreement(&pil_trace, &sil_trace, "sil-pulses");
+    assert!(a.within_tolerance, "{a:?}");
+    let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
+    assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
+}
+
+#[test]
+fn the_1khz_loop_meets_its_cycle_budget_on_the_firmware_and_follows_sil() {
+    let Some(fast) = elf("quiet-1khz") else { return };
+    let path = repo().join("scenarios/balance-5deg.toml");
+    let gains = repo().join("model/rigs/seed/gains-quiet-1khz.toml");
+    let sil = SimSetup::prepare(&Scenario::load(&path).unwrap(), &path, &Rig::seed(), Some(&gains)).unwrap();
+    assert_eq!(sil.control_period_s, 0.001, "the loop runs at the period the gains were designed for");
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&fast).unwrap());
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    assert_eq!(p.period_us, 1000);
+    // A record every 1 ms over 10 s, none dropped by the 128-byte ring, and
+    // every step inside the 500 µs lead.
+    assert!(p.records >= 9900, "{}", p.records);
+    assert_eq!((p.damaged_lines, p.missing_records, p.dropped_records), (0, 0, 0));
+    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_running_max, p.deadline_cycles);
+    assert_eq!(p.pwm_periods_off, 0);
+    let (_, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
+    let a = agreement::agreement(&pil_trace, &sil_trace, "sil-pulses");
+    assert!(a.within_tolerance, "{a:?}");
+}
+
+#[test]
 fn the_uart_log_of_a_pil_run_is_a_clean_firmware_log_from_reset() {
     let Some(balance) = elf("balance") else { return };
     let log = std::env::temp_dir().join(format!("twin-pil-uart-{}.log", std::process::id()));

@@ -33,6 +33,7 @@ mod report;
 mod runner;
 mod sweep;
 pub mod swing_search;
+pub mod tune;
 
 pub use merge::merge;
 pub use outputs::write_outputs;
@@ -114,6 +115,10 @@ pub struct CampaignLimits {
     /// The physics step of every run (absent: the default grid).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics_dt_s: Option<f64>,
+    /// The nominal control period of every run, s (absent: the rig's): the
+    /// period the gains were designed for, e.g. a 1 kHz design on a 2 ms rig.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_period_s: Option<f64>,
     /// The plant every run steps (absent from a report: rapier).
     #[serde(default, skip_serializing_if = "CampaignPlant::is_rapier")]
     pub plant: CampaignPlant,
@@ -156,6 +161,7 @@ impl Default for CampaignLimits {
             catch_by_s: None,
             balanced_for_s: None,
             physics_dt_s: None,
+            control_period_s: None,
             plant: CampaignPlant::Rapier,
         }
     }
@@ -290,7 +296,10 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>,
             }
         }
     }
-    let period = h.control.period_s.value + rng.uniform(-h.control.period_s.tol, h.control.period_s.tol);
+    // The clock's tolerance is relative: the same share of another period.
+    let nominal_period = lim.control_period_s.unwrap_or(h.control.period_s.value);
+    let period_tol = h.control.period_s.tol * nominal_period / h.control.period_s.value;
+    let period = nominal_period + rng.uniform(-period_tol, period_tol);
     // A swing-up firmware samples at its own lead: the same spread about it.
     let nominal_latency = if swing_up.is_some() { h.control.latency_s.value.max(crate::sim::swing_up_lead_s()) } else { h.control.latency_s.value };
     let latency = (nominal_latency + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);

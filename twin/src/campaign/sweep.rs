@@ -1,10 +1,6 @@
 //! A search over Q: for each candidate weighting, design the sampled-data
 //! gains and run the same campaign on them.
 
-use controllers::design::{self, Method};
-use model::linear::{self, Equilibrium};
-use nalgebra::{DMatrix, DVector};
-
 use super::{Campaign, Progress, Report, run_indices, shard_indices};
 use crate::error::TwinError;
 
@@ -39,19 +35,12 @@ pub fn sweep_q(
     on_row: &mut dyn FnMut(&SweepRow),
 ) -> Result<(Vec<SweepRow>, Option<usize>), TwinError> {
     let rig = &base.rig;
-    let lin = linear::linearise(&rig.plant(), Equilibrium::Upright);
-    let a = DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]);
-    let b = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
     let period = rig.hardware.as_ref().map_or(0.002, |h| h.control.period_s.value);
     let mut rows = Vec::new();
     let mut best: Option<usize> = None;
     for q_theta in Q_THETA {
         for q_x in Q_X {
-            let q = DMatrix::from_diagonal(&DVector::from_row_slice(&[q_theta, 1.0, q_x, 1.0]));
-            let r = DMatrix::from_element(1, 1, 1.0);
-            let d = design::design(Method::Sampled, &a, &b, &q, &r, Some(period))?;
-            let kr = d.k_row();
-            let k = [kr[0], kr[1], kr[2], kr[3]];
+            let k = super::tune::design_k(rig, [q_theta, 1.0, q_x, 1.0], period)?;
             let campaign = Campaign { k, gains_source: "sweep".into(), firmware: None, ..base.clone() };
             let records = run_indices(&campaign, &shard_indices(base.runs, None), jobs, progress(q_theta, q_x).as_ref())?;
             let row = SweepRow { q_theta, q_x, k, report: campaign.report(None, records, 0.0) };

@@ -12,6 +12,7 @@ pub mod model_cmd;
 pub mod run_cmd;
 pub mod suite_cmd;
 pub mod swingup_cmd;
+pub mod tune_cmd;
 pub mod validate_cmd;
 
 #[derive(Parser, Debug)]
@@ -41,6 +42,11 @@ pub enum Command {
     /// plant, the real actuator, encoders and loop timing, the rig's
     /// tolerances) and write it into the gains file.
     Swingup(swingup_cmd::SwingUpArgs),
+    /// Choose LQR gains by the validation campaign: a search over Q on the
+    /// fast path for the quietest balance (p95 steady RMS of x and θ) with
+    /// margins and every run passing, checked on other draws, written to a
+    /// gains file.
+    Tune(tune_cmd::TuneArgs),
 }
 
 pub use crate::rig_choice::RigArgs;
@@ -53,5 +59,6 @@ pub fn run(cli: Cli) -> Result<ExitCode, TwinError> {
         Command::Suite(a) => suite_cmd::run(&a),
         Command::Validate(a) => validate_cmd::run(&a),
         Command::Swingup(a) => swingup_cmd::run(&a),
+        Command::Tune(a) => tune_cmd::run(&a),
     }
 }

@@ -97,10 +97,19 @@ pub struct CampaignArgs {
     /// A run fails when |x| exceeds this, m (default: 0.0625 m short of the rig's track-end kill line, at most 0.30 m; 0.30 on the seed).
     #[arg(long, value_name = "M")]
     pub max_abs_x: Option<f64>,
+    /// The tap on the bob: |impulse| up to this, N·s (default 0.01; 0: no tap).
+    #[arg(long, value_name = "N_S")]
+    pub tap: Option<f64>,
+    /// Each run's length, s (default 10; a swing-up campaign's 25).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
     /// A run fails when |θ| exceeds this, rad (default 0.25).
     #[arg(long, value_name = "RAD")]
     pub max_abs_theta: Option<f64>,
 }
+
+/// The longest campaign run `--duration` accepts, s (an hour of balancing).
+const MAX_RUN_S: f64 = 3600.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PlantArg {
@@ -119,14 +128,14 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 }
 
 /// Progress on stderr: a bar on a terminal, a line every tenth otherwise.
-struct Shown {
+pub(crate) struct Shown {
     label: String,
     bar: Option<indicatif::ProgressBar>,
     start: Instant,
 }
 
 impl Shown {
-    fn new(label: &str, total: u64) -> Shown {
+    pub(crate) fn new(label: &str, total: u64) -> Shown {
         let bar = std::io::stderr().is_terminal().then(|| {
             let b = indicatif::ProgressBar::new(total);
             if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} runs, {per_sec}, ETA {eta}") {
@@ -156,6 +165,10 @@ impl Progress for Shown {
             }
         }
     }
+}
+
+fn rig_period_s(rig: &model::Rig) -> f64 {
+    rig.hardware.as_ref().map_or(0.002, |h| h.control.period_s.value)
 }
 
 /// The campaign's plant from the flags.
@@ -219,7 +232,7 @@ fn print_cross_check(x: &CrossCheck) {
     }
 }
 
-fn print_report(r: &Report) {
+pub(crate) fn print_report(r: &Report) {
     println!("validation of K = [{}] ({}) on rig {}", r.k.map(|v| format!("{v:.6}")).join(", "), r.gains_source, r.rig);
     if let Some(f) = &r.firmware {
         println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
@@ -274,7 +287,7 @@ fn print_report(r: &Report) {
     }
 }
 
-fn write_json(path: &Path, r: &Report) -> Result<(), TwinError> {
+pub(crate) fn write_json(path: &Path, r: &Report) -> Result<(), TwinError> {
     let text = serde_json::to_string_pretty(r).map_err(|e| TwinError::io(path, e))?;
     std::fs::write(path, text + "\n").map_err(|e| TwinError::io(path, format!("cannot write: {e}")))
 }
@@ -329,6 +342,21 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
             *slot = v;
         }
     }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0 && d <= MAX_RUN_S) {
+            return Err(TwinError::Input(format!("--duration {d}: expected a run length in (0, {MAX_RUN_S}] s")));
+        }
+        if limits.catch_by_s.is_some_and(|c| d < c) {
+            return Err(TwinError::Input(format!("--duration {d}: a swing-up run must last past its catch deadline")));
+        }
+        limits.duration_s = d;
+    }
+    if let Some(t) = a.tap {
+        if !(t.is_finite() && (0.0..=1.0).contains(&t)) {
+            return Err(TwinError::Input(format!("--tap {t}: expected an impulse in [0, 1] N·s")));
+        }
+        limits.tap_n_s = t;
+    }
     limits.plant = campaign_plant(a, &limits)?;
     let rules = VerdictRules { min_pass_rate: a.min_pass_rate, ..VerdictRules::default() };
     let jobs = a.jobs.unwrap_or(0);
@@ -346,6 +374,14 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     };
     if swing_up.is_some() && (a.firmware.is_some() || a.sweep_q) {
         return Err(TwinError::Input("--swing-up validates in SIL (each run starts pumping at t = 0, where no firmware starts); the firmware's swing-up runs in the PIL suite".into()));
+    }
+    // Gains designed for another period run at it (a 1 kHz design).
+    let rig_period = rig_period_s(&rig);
+    if let Some(p) = gains.period_s.filter(|p| (p - rig_period).abs() > 1e-12) {
+        if a.firmware.is_none() {
+            println!("note: {} was designed for a {p} s period: every run's loop runs at it, not at the rig's {rig_period} s", gains.source);
+            limits.control_period_s = Some(p);
+        }
     }
     let c = Campaign { rig, k: gains.k, gains_source: gains.source, seed: a.seed, runs: a.runs, limits, rules, firmware: a.firmware.clone(), swing_up };
     if a.sweep_q {

@@ -157,6 +157,8 @@ impl Scenario {
             ("criteria.running_by_s", cr.running_by_s),
             ("criteria.balanced_for_s", cr.balanced_for_s),
             ("criteria.max_track_used_m", cr.max_track_used_m),
+            ("criteria.max_steady_rms_x_m", cr.max_steady_rms_x_m),
+            ("criteria.max_steady_rms_theta_rad", cr.max_steady_rms_theta_rad),
         ] {
             if let Some(v) = v
                 && !finite_pos(v)

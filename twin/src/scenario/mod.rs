@@ -312,6 +312,12 @@ pub struct Criteria {
     /// max |x| over the whole run, swinging up included, m.
     #[serde(default)]
     pub max_track_used_m: Option<f64>,
+    /// RMS of x − x_ref and of θ from 5 s after the latest catch to the
+    /// end (the steady limit cycle; metrics::STEADY_FROM_CATCH_S) at most.
+    #[serde(default)]
+    pub max_steady_rms_x_m: Option<f64>,
+    #[serde(default)]
+    pub max_steady_rms_theta_rad: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]

@@ -1,0 +1,87 @@
+//! Step 13's quieter balance, checked by computing it: the tuned gains
+//! (model/rigs/seed/gains-quiet.toml, `twin tune`) hold the cart within
+//! 1 cm RMS and the pendulum within one count RMS once settled — in the
+//! default start and across a 1000-run campaign — where the builder's
+//! gains limit-cycle at ≈ 5 cm; and `twin tune` writes that file.
+
+use serde_json::Value;
+use test_support::scratch;
+
+const COUNT_RAD: f64 = 2.0 * std::f64::consts::PI / 1024.0;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
+
+fn json(path: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn steady(summary: &Value) -> (f64, f64) {
+    (summary["steady_rms_x_m"].as_f64().unwrap(), summary["steady_rms_theta_rad"].as_f64().unwrap())
+}
+
+#[test]
+fn the_tuned_gains_are_quiet_where_the_builders_limit_cycle() {
+    let dir = scratch("quiet_balance_scenario");
+    let tuned = dir.join("tuned.json");
+    let out = twin(&["run", "scenarios/quiet-balance.toml", "--json", tuned.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let (x, th) = steady(&json(&tuned));
+    assert!(x <= 0.01 && th <= COUNT_RAD, "tuned: steady RMS x {x} m, θ {th} rad");
+    // The same run with the builder's gains: the limit cycle users complain of.
+    let builder = dir.join("builder.json");
+    let out = twin(&["run", "scenarios/quiet-balance.toml", "--gains", "model/rigs/seed/gains.toml", "--json", builder.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(1), "the builder's gains fail the quiet criteria");
+    let (bx, _) = steady(&json(&builder));
+    assert!(bx > 0.04, "builder: steady RMS x {bx} m");
+}
+
+fn campaign_p95(dir: &std::path::Path, name: &str, extra: &[&str]) -> (f64, f64, Value) {
+    let path = dir.join(format!("{name}.json"));
+    let out_dir = dir.join(name);
+    let mut args = vec!["validate", "--plant", "analytic", "--gains", "model/rigs/seed/gains-quiet.toml", "--runs", "1000", "--duration", "20", "--json", path.to_str().unwrap(), "--out", out_dir.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let out = twin(&args);
+    assert_eq!(out.status.code(), Some(0), "{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let r = json(&path);
+    let p95 = |m: &str| r["distributions"][m]["p95"].as_f64().unwrap();
+    (p95("steady_rms_x_m"), p95("steady_rms_theta_rad"), r)
+}
+
+#[test]
+fn across_a_1000_run_campaign_the_p95_steady_rms_meets_the_targets() {
+    let dir = scratch("quiet_balance_campaign");
+    // Over the rig's tolerances, encoder jitter and loop timing, no tap.
+    let (x, th, r) = campaign_p95(&dir, "no-tap", &["--tap", "0"]);
+    assert_eq!(r["passed"].as_u64(), Some(1000));
+    assert!(x <= 0.01 && th <= COUNT_RAD, "p95 steady RMS x {x} m, θ {th} rad");
+    // With the default tap (up to 0.01 N·s between 2 and 8 s), x still
+    // within 1 cm; θ's p95 then carries the tap's recovery (docs/quiet-balance.md).
+    let (x, th, _) = campaign_p95(&dir, "tap", &[]);
+    assert!(x <= 0.01, "p95 steady RMS x with taps {x} m");
+    assert!(th < 0.015, "p95 steady RMS θ with taps {th} rad");
+}
+
+#[test]
+fn twin_tune_writes_the_committed_tuned_gains() {
+    let dir = scratch("quiet_balance_tune");
+    let out_file = dir.join("gains.toml");
+    let out = twin(&["tune", "--out", out_file.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("chosen: Q = diag(") && stdout.contains("SAFE TO FLASH"), "{stdout}");
+    let read = |p: &std::path::Path| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(p).unwrap(), "gains").unwrap();
+    let (written, committed) = (read(&out_file), read(&test_support::repo_root().join("model/rigs/seed/gains-quiet.toml")));
+    assert_eq!(written.k, committed.k, "model/rigs/seed/gains-quiet.toml is what `twin tune` writes");
+    assert!(written.designed_with.starts_with("twin tune"));
+}
+
+#[test]
+fn bad_tune_arguments_are_refused() {
+    for (args, expect) in [(vec!["tune", "--runs", "0"], "at least one run"), (vec!["tune", "--duration", "4"], "--duration 4")] {
+        let out = twin(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(expect), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}
