@@ -96,9 +96,10 @@ pub struct Report {
 }
 
 impl Report {
-    /// Adds the cross-check of an analytic campaign: a run on which the
-    /// two plants disagree makes the gains not safe to flash on this
-    /// evidence.
+    /// Adds the cross-check of an analytic campaign: when the re-runs put
+    /// the rapier campaign's pass rate too close to the minimum, or show the
+    /// plants differ (`cross_check::summarise`), the gains are not safe to
+    /// flash on this evidence.
     pub fn with_cross_check(mut self, runs: Vec<CrossCheckRun>) -> Report {
         let CampaignPlant::Analytic { cross_check_fraction, .. } = self.limits.plant else {
             return self;

@@ -378,7 +378,8 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     // Gains designed for another period run at it (a 1 kHz design).
     let rig_period = rig_period_s(&rig);
     if let Some(p) = gains.period_s.filter(|p| (p - rig_period).abs() > 1e-12) {
-        if a.firmware.is_none() {
+        // (A firmware runs at its own period; a sweep designs at the rig's.)
+        if a.firmware.is_none() && !a.sweep_q {
             println!("note: {} was designed for a {p} s period: every run's loop runs at it, not at the rig's {rig_period} s", gains.source);
             limits.control_period_s = Some(p);
         }
