@@ -21,6 +21,7 @@ pub mod cli;
 pub mod disturbance;
 pub mod driver;
 pub mod error;
+pub mod estimate_quality;
 pub mod margins;
 pub mod metrics;
 pub mod motion;

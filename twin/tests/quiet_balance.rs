@@ -37,6 +37,24 @@ fn the_tuned_gains_are_quiet_where_the_builders_limit_cycle() {
     assert!(bx > 0.04, "builder: steady RMS x {bx} m");
 }
 
+#[test]
+fn the_velocity_estimates_lag_as_the_backward_difference_predicts() {
+    let dir = scratch("quiet_balance_estimates");
+    let path = dir.join("run.json");
+    let out = twin(&["run", "scenarios/quiet-balance.toml", "--json", path.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let q = &json(&path)["estimate_quality"];
+    // Ten samples 2 ms apart: the difference's centre is 9 ms back; the
+    // sample is 0.5 ms before the boundary and held for a period (1 ms on
+    // average): ≈ 10.5 ms, within a physics step either way.
+    for v in ["theta_dot", "x_dot"] {
+        let lag = q[v]["lag_s"].as_f64().unwrap();
+        assert!((0.009..=0.012).contains(&lag), "{v} lag {lag} s");
+        assert!(q[v]["noise_rms"].as_f64().unwrap() > 0.0);
+    }
+    assert!((q["window_s"].as_f64().unwrap() - 15.0).abs() < 0.01);
+}
+
 fn campaign_p95(dir: &std::path::Path, name: &str, extra: &[&str]) -> (f64, f64, Value) {
     let path = dir.join(format!("{name}.json"));
     let out_dir = dir.join(name);

@@ -11,6 +11,7 @@ use crate::error::TwinError;
 use crate::output::{CsvWriter, print_agreement, print_summary, summary_json};
 use crate::record::Recorder;
 use crate::scenario::{DEFAULT_SCENARIO, DEFAULT_SCENARIO_NAME, PwmModel, Scenario};
+use crate::estimate_quality::EstimateTrace;
 use crate::sim::{self, Observer, SimSetup};
 
 #[derive(Args, Debug)]
@@ -84,8 +85,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
     };
     let pil = args.firmware.is_some();
     let mut trace = TrajectoryTrace::default();
+    let mut estimates = EstimateTrace::default();
     let outcome = {
-        let mut observers: Vec<&mut dyn Observer> = Vec::new();
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut estimates];
         if let Some(c) = csv.as_mut() {
             observers.push(c);
         }
@@ -112,6 +114,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
         if let (Some(a), Some(obj)) = (&agreement, json.as_object_mut()) {
             obj.insert("pil_vs_sil".into(), serde_json::to_value(a).map_err(|e| TwinError::io(p, e))?);
         }
+        if let (Some(q), Some(obj)) = (estimates.quality(), json.as_object_mut()) {
+            obj.insert("estimate_quality".into(), serde_json::to_value(q).map_err(|e| TwinError::io(p, e))?);
+        }
         if let (Some(n), Some(obj)) = (&not_compared, json.as_object_mut()) {
             obj.insert("pil_vs_sil_not_compared".into(), serde_json::Value::String(n.clone()));
         }
@@ -120,6 +125,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
     }
     if !args.quiet {
         print_summary(&setup, &outcome);
+        if let Some(q) = estimates.quality() {
+            println!(
+                "  velocity estimates over the steady window ({:.1} s): θ̇ lag {:.1} ms, noise {:.4} rad/s RMS (signal {:.4}); ẋ lag {:.1} ms, noise {:.4} m/s RMS (signal {:.4})",
+                q.window_s,
+                q.theta_dot.lag_s * 1e3,
+                q.theta_dot.noise_rms,
+                q.theta_dot.signal_rms,
+                q.x_dot.lag_s * 1e3,
+                q.x_dot.noise_rms,
+                q.x_dot.signal_rms
+            );
+        }
         for a in agreement.iter().flatten() {
             print_agreement(a);
         }
