@@ -84,7 +84,9 @@ fn across_a_1000_run_campaign_the_p95_steady_rms_meets_the_targets() {
 #[test]
 fn twin_tune_writes_the_committed_tuned_gains() {
     let dir = scratch("quiet_balance_tune");
+    // Onto a copy of the swing-up design: its [swing_up] table is kept.
     let out_file = dir.join("gains.toml");
+    std::fs::copy(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml"), &out_file).unwrap();
     let out = twin(&["tune", "--out", out_file.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
@@ -93,6 +95,20 @@ fn twin_tune_writes_the_committed_tuned_gains() {
     let (written, committed) = (read(&out_file), read(&test_support::repo_root().join("model/rigs/seed/gains-quiet.toml")));
     assert_eq!(written.k, committed.k, "model/rigs/seed/gains-quiet.toml is what `twin tune` writes");
     assert!(written.designed_with.starts_with("twin tune"));
+    assert!(written.swing_up.is_some(), "the swing-up already in the file is kept");
+}
+
+#[test]
+fn twin_lqr_out_keeps_the_files_swing_up() {
+    let dir = scratch("quiet_balance_lqr_keeps");
+    let file = dir.join("gains.toml");
+    std::fs::copy(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml"), &file).unwrap();
+    let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,300,1", "--out", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let g = controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(&file).unwrap(), "gains").unwrap();
+    let before = controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml")).unwrap(), "before").unwrap();
+    assert_ne!(g.k, before.k, "the new design's K");
+    assert_eq!(g.swing_up, before.swing_up, "the swing-up kept as it was");
 }
 
 #[test]

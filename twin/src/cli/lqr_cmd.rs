@@ -86,6 +86,15 @@ fn parse_period(s: &str) -> Result<f64, String> {
     if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{v}: expected a period > 0 s")) }
 }
 
+/// Writes a (re)designed gains file at `path` under `header`: the design
+/// replaces the file's K and its provenance, and keeps the swing-up
+/// already designed in it.
+pub(crate) fn write_redesigned(path: &std::path::Path, header: &str, mut file: GainsFile) -> Result<(), TwinError> {
+    file.swing_up = std::fs::read_to_string(path).ok().and_then(|t| GainsFile::from_toml_str(&t, &path.display().to_string()).ok()).and_then(|g| g.swing_up);
+    let text = file.to_toml_string().map_err(|e| TwinError::io(path, e))?;
+    std::fs::write(path, format!("{header}{text}")).map_err(|e| TwinError::io(path, format!("cannot write: {e}")))
+}
+
 pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
     let rig = args.rig.load()?;
     let method: Method = args.method.into();
@@ -108,8 +117,6 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
     let k4 = [k[0], k[1], k[2], k[3]];
 
     if let Some(path) = &args.out {
-        // A re-design keeps the swing-up already designed in the file.
-        let kept_swing_up = std::fs::read_to_string(path).ok().and_then(|t| GainsFile::from_toml_str(&t, &path.display().to_string()).ok()).and_then(|g| g.swing_up);
         let file = GainsFile {
             k: k4,
             method,
@@ -118,14 +125,10 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             r: args.r,
             designed_with: format!("twin lqr {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
-            swing_up: kept_swing_up,
+            swing_up: None,
         };
-        let text = file.to_toml_string().map_err(|e| TwinError::io(path, e))?;
-        let header = format!(
-            "# LQR gains for rig '{}', written by `twin lqr`. F = -K (theta, theta_dot, x - x_ref, x_dot).\n",
-            rig.id
-        );
-        std::fs::write(path, header + &text).map_err(|e| TwinError::io(path, format!("cannot write: {e}")))?;
+        let header = format!("# LQR gains for rig '{}', written by `twin lqr`. F = -K (theta, theta_dot, x - x_ref, x_dot).\n", rig.id);
+        write_redesigned(path, &header, file)?;
     }
 
     if args.json {

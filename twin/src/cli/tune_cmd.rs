@@ -10,7 +10,7 @@ use clap::Args;
 use controllers::design::{GainsFile, GainsChoice, Method, resolve_gains, rig_stamp};
 
 use super::RigArgs;
-use super::validate_cmd::{Shown, print_report, write_json};
+use super::validate_cmd::{MAX_RUN_S, Shown, print_report, write_json};
 use crate::campaign::cross_check::cross_check;
 use crate::campaign::tune::{self, Candidate, MAX_SATURATION_P95_S, TARGET_RMS_X_M};
 use crate::campaign::{self, Campaign, CampaignLimits, CampaignPlant, VerdictRules};
@@ -70,8 +70,8 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
     if a.runs == 0 || a.confirm == 0 {
         return Err(TwinError::Input("--runs and --confirm: expected at least one run each".into()));
     }
-    if !(a.duration.is_finite() && a.duration > crate::metrics::STEADY_FROM_CATCH_S && a.duration <= 3600.0) {
-        return Err(TwinError::Input(format!("--duration {}: expected more than the {} s before the steady window, at most 3600 s", a.duration, crate::metrics::STEADY_FROM_CATCH_S)));
+    if !(a.duration.is_finite() && a.duration > crate::metrics::STEADY_FROM_CATCH_S && a.duration <= MAX_RUN_S) {
+        return Err(TwinError::Input(format!("--duration {}: expected more than the {} s before the steady window, at most {MAX_RUN_S} s", a.duration, crate::metrics::STEADY_FROM_CATCH_S)));
     }
     let rig = a.rig.load()?;
     let Some(h) = rig.hardware.as_ref() else {
@@ -132,7 +132,6 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
         write_json(p, &report)?;
     }
     if let Some(path) = &a.out {
-        let kept_swing_up = std::fs::read_to_string(path).ok().and_then(|t| GainsFile::from_toml_str(&t, &path.display().to_string()).ok()).and_then(|g| g.swing_up);
         let file = GainsFile {
             k: best.k,
             method: Method::Sampled,
@@ -141,9 +140,8 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
             r: 1.0,
             designed_with: format!("twin tune {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
-            swing_up: kept_swing_up,
+            swing_up: None,
         };
-        let text = file.to_toml_string().map_err(|e| TwinError::io(path, e))?;
         let header = format!(
             "# LQR gains for rig '{}' chosen by `twin tune --runs {} --confirm {} --seed {} --duration {}{}`:\n\
              # the lowest J = p95 steady RMS x / 1 cm + p95 steady RMS theta / one count over the\n\
@@ -161,7 +159,7 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
             100.0 * report.pass_rate,
             if report.safe_to_flash { "SAFE TO FLASH" } else { "NOT SAFE TO FLASH" }
         );
-        std::fs::write(path, header + &text).map_err(|e| TwinError::io(path, format!("cannot write: {e}")))?;
+        super::lqr_cmd::write_redesigned(path, &header, file)?;
         println!("  wrote {}", path.display());
     }
     Ok(if report.safe_to_flash { ExitCode::SUCCESS } else { ExitCode::from(1) })

@@ -109,7 +109,7 @@ pub struct CampaignArgs {
 }
 
 /// The longest campaign run `--duration` accepts, s (an hour of balancing).
-const MAX_RUN_S: f64 = 3600.0;
+pub(crate) const MAX_RUN_S: f64 = 3600.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PlantArg {
