@@ -14,6 +14,11 @@
 #                   (model/rigs/seed/gains-quiet.toml, `twin tune`)
 #   quiet-1khz.elf  the same for the 1 kHz loop (gains-quiet-1khz.toml,
 #                   `twin tune --period 0.001`: the loop runs at 1 ms)
+#   quiet-lqi.elf   `start-running` with the integral action and the
+#                   dead-band feed-forward (gains-quiet-lqi.toml)
+#   startup-observer.elf  as flashed, balancing with the Kalman filter,
+#                   the integral and the dead band (gains-quiet-observer.toml):
+#                   the filter starts at the catch, as on the rig
 # Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -34,6 +39,8 @@ build startup ""
 build balance start-running
 build quiet start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet.toml"
 build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
+build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi.toml"
+build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"
 # K with every sign flipped, stamped for the same rig.
 neg="$out/wrong-sign-gains.toml"
 awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n = split(line, v, ", ");

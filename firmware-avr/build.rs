@@ -104,6 +104,7 @@ fn main() {
 
     let mut config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
         .unwrap_or_else(|e| fail(format!("{}: {e}", rig_dir.display())));
+    gains.balance.apply(&rig, period_s, &mut config).unwrap_or_else(|e| fail(format!("{gains_path}: {e}")));
     if std::env::var_os("CARGO_FEATURE_SWING_UP").is_some() {
         let params = gains.swing_up.unwrap_or_else(|| fail(format!(
             "{gains_path}: the swing-up feature needs a gains file with a [swing_up] table (twin swingup --out FILE); set FIRMWARE_GAINS")));
@@ -132,6 +133,12 @@ fn main() {
     // The swing-up's step is longer: it needs a longer lead (the contract's
     // SWING_UP_LEAD_US, which the twin applies to swing-up runs too).
     let step_room_us = if config.swing_up.is_some() { STEP_ROOM_US.max(f64::from(controllers::firmware::SWING_UP_LEAD_US)) } else { STEP_ROOM_US };
+    // A balancing filter was designed for its latency: sample that early
+    // (at least OBSERVER_LEAD_US, which `twin lqr --observer` designs for).
+    let step_room_us = match &gains.balance.observer {
+        Some(o) => step_room_us.max((o.latency_s * 1e6).round()),
+        None => step_room_us,
+    };
     let lead_us = match std::env::var("FIRMWARE_LATENCY_US") {
         Ok(v) => v.parse::<f64>().ok().filter(|x| x.fract() == 0.0)
             .unwrap_or_else(|| fail(format!("FIRMWARE_LATENCY_US = {v:?}: expected whole microseconds"))),

@@ -7,16 +7,11 @@ use crate::fbits;
 /// The constants of force → duty, computed once from the configuration so
 /// the per-step inverse multiplies instead of dividing (avr-libc's f32
 /// division costs ≈ 480 cycles, a multiplication about a quarter of that).
+///
+/// Only what the step uses is kept: the controller holds these in the
+/// ATmega328P's RAM.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ActuatorScales {
-    /// 1/m1 (1/kg).
-    pub per_cart_mass_kg: f32,
-    /// d of ẍ = c·V + d·ẋ, 1/s.
-    pub d_per_s: f32,
-    /// 1/c (V per m/s²).
-    pub per_c: f32,
-    /// PWM counts per volt: pwm_max / supply_v.
-    pub duty_per_volt: f32,
     /// [`effective_duty_cap`] as f32.
     pub duty_cap: f32,
     /// [`effective_duty_cap`].
@@ -34,10 +29,6 @@ impl ActuatorScales {
         let duty_per_volt = config.pwm_max as f32 / config.supply_v;
         let cap = effective_duty_cap(config);
         Self {
-            per_cart_mass_kg,
-            d_per_s: config.actuator_d_per_s,
-            per_c,
-            duty_per_volt,
             duty_cap: cap as f32,
             duty_cap_counts: cap,
             duty_per_n: duty_per_volt * per_c * per_cart_mass_kg,
@@ -52,12 +43,30 @@ impl ActuatorScales {
 /// quotients in the last bit).
 #[inline]
 pub fn force_to_volts(force_n: f32, x_dot_m_s: f32, config: &ControllerConfig) -> f32 {
-    force_to_volts_scaled(force_n, x_dot_m_s, &ActuatorScales::new(config))
+    force_to_volts_scaled(force_n, x_dot_m_s, &VoltScales::new(config))
+}
+
+/// The constants of force → volts (the twin's and the tests'; the step
+/// goes straight to duty with [`ActuatorScales`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoltScales {
+    /// 1/m1 (1/kg).
+    pub per_cart_mass_kg: f32,
+    /// d of ẍ = c·V + d·ẋ, 1/s.
+    pub d_per_s: f32,
+    /// 1/c (V per m/s²).
+    pub per_c: f32,
+}
+
+impl VoltScales {
+    pub const fn new(config: &ControllerConfig) -> Self {
+        Self { per_cart_mass_kg: 1.0 / config.cart_mass_kg, d_per_s: config.actuator_d_per_s, per_c: 1.0 / config.actuator_c_m_s2_per_v }
+    }
 }
 
 /// [`force_to_volts`] with the scales precomputed.
 #[inline]
-pub fn force_to_volts_scaled(force_n: f32, x_dot_m_s: f32, scales: &ActuatorScales) -> f32 {
+pub fn force_to_volts_scaled(force_n: f32, x_dot_m_s: f32, scales: &VoltScales) -> f32 {
     (force_n * scales.per_cart_mass_kg - scales.d_per_s * x_dot_m_s) * scales.per_c
 }
 

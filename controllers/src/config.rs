@@ -7,6 +7,8 @@
 use crate::actuator::ActuatorScales;
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::TrackingGains;
+use crate::compensation::{DeadBandFeedForward, IntegralAction};
+use crate::observer::ObserverGains;
 use crate::swing_up::SwingUpConfig;
 
 /// The LQR gain row and the cart set-point it regulates to.
@@ -16,6 +18,24 @@ pub struct Gains {
     pub k: [f32; 4],
     /// Cart set-point in metres from the track centre.
     pub x_ref_m: f32,
+}
+
+/// What the balancing law uses beyond the gain row and the per-axis
+/// estimator; each is absent on the seed (`None`: as the seed firmware).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BalanceOptions {
+    /// A steady-state Kalman filter estimates the state while balancing
+    /// (see `observer.rs`); the per-axis estimator stands in elsewhere.
+    pub observer: Option<ObserverGains>,
+    /// Integral action on x − x_ref (LQI; see `compensation.rs`).
+    pub integral: Option<IntegralAction>,
+    /// Feed-forward through the dead band (see `compensation.rs`).
+    pub dead_band: Option<DeadBandFeedForward>,
+}
+
+impl BalanceOptions {
+    /// None of them: the seed firmware's law.
+    pub const NONE: Self = Self { observer: None, integral: None, dead_band: None };
 }
 
 /// Which velocity estimator the controller runs for both encoders.
@@ -90,6 +110,8 @@ pub struct ControllerConfig {
     pub jog_duration_us: u32,
     pub velocity_estimator: VelocityEstimatorKind,
     pub gains: Gains,
+    /// Observer, integral action and dead-band feed-forward while balancing.
+    pub balance: BalanceOptions,
     /// The swing-up after WaitingStill; `None`: the pendulum is lifted by
     /// hand (WaitingLift), as on the seed firmware.
     pub swing_up: Option<SwingUpConfig>,
@@ -126,6 +148,7 @@ impl ControllerConfig {
             jog_duration_us: 100_000,
             velocity_estimator: VelocityEstimatorKind::BackwardDifference { samples: 10 },
             gains: Gains { k: [9.35777, 2.05238, -0.968795, -1.56884], x_ref_m: 0.0 },
+            balance: BalanceOptions::NONE,
             swing_up: None,
         }
     }

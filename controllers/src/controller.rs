@@ -2,6 +2,9 @@
 //! twin both make: counts and the switch in, a signed duty out.
 
 use crate::actuator::{clamp_duty, force_to_duty_scaled};
+use crate::compensation::Integrator;
+use crate::lqr::{lqr_force_raw_n, saturate_force_n};
+use crate::observer::Observer;
 use crate::swing_up::swing_up_accel;
 use crate::config::{ControllerConfig, DerivedConstants};
 use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
@@ -54,6 +57,13 @@ pub struct Controller {
     timing: SharedTiming,
     /// False until the first step has filled the estimators.
     primed: bool,
+    /// The balancing filter's state (idle unless the configuration has one).
+    observer: Observer,
+    /// The force the last balancing step told the filter, whose prior is
+    /// still to be computed ([`Controller::finish_step`]).
+    pending_prior_force_n: Option<f32>,
+    /// The integral action's sum (0 unless balancing with one).
+    integrator: Integrator,
 }
 
 impl Controller {
@@ -84,7 +94,26 @@ impl Controller {
             x_estimator: VelocityEstimator::new(config.velocity_estimator),
             timing: SharedTiming::new(),
             primed: false,
+            observer: Observer::new(),
+            pending_prior_force_n: None,
+            integrator: Integrator::new(),
         }
+    }
+
+    /// The work of the last step that can wait until its duty is out: the
+    /// balancing filter's prior for the next sample. The firmware calls it
+    /// after writing the PWM, so it adds nothing to the loop's latency;
+    /// [`Controller::step`] does it first if nobody did, so calling it or not
+    /// changes no result.
+    pub fn finish_step(&mut self) {
+        if let (Some(force_n), Some(gains)) = (self.pending_prior_force_n.take(), self.config.balance.observer.as_ref()) {
+            self.observer.predict(gains, force_n);
+        }
+    }
+
+    /// The integral action's sum, m·s (0 unless balancing with one).
+    pub fn integral_m_s(&self) -> f32 {
+        self.integrator.z_m_s()
     }
 
     pub fn config(&self) -> &ControllerConfig {
@@ -106,6 +135,7 @@ impl Controller {
 
     /// One control period. `now_us` is the caller's micros() (it may wrap).
     pub fn step(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
+        self.finish_step();
         let config = &self.config;
         let derived = &self.derived;
         // Positions once, with the zeros before the step: the supervisor's
@@ -128,11 +158,14 @@ impl Controller {
             // A catch after whole turns: θ jumped by exactly −turns·2π while
             // the pendulum moves; keep its velocity.
             let counts = supervised.pendulum_turns.wrapping_mul(config.pendulum_encoder.counts_per_rev);
-            self.theta_estimator.shift(-(counts as f32) * derived.theta_rad_per_count);
+            let delta_rad = -(counts as f32) * derived.theta_rad_per_count;
+            self.theta_estimator.shift(delta_rad);
+            self.observer.shift_theta(delta_rad);
         }
         let (theta_dot_rad_s, x_dot_m_s) = if !self.primed || supervised.zeros_changed {
             self.theta_estimator.refill(theta_rad, now_us);
             self.x_estimator.refill(x_m, now_us);
+            self.observer.restart();
             self.primed = true;
             (self.theta_estimator.velocity(), self.x_estimator.velocity())
         } else {
@@ -144,10 +177,49 @@ impl Controller {
         let estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
 
         let mut swing_energy = 0.0;
+        let balancing = matches!(supervised.command, Command::Balance);
+        let mut estimate = estimate;
         let (duty, force_n) = match (supervised.command, config.swing_up.as_ref()) {
-            (Command::Balance, _) => {
+            (Command::Balance, _) if config.balance.observer.is_none() && config.balance.integral.is_none() && config.balance.dead_band.is_none() => {
+                // The seed firmware's law, operation for operation.
                 let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
                 (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
+            }
+            (Command::Balance, _) => {
+                let mut request_n = match config.balance.observer.as_ref() {
+                    Some(gains) => {
+                        estimate = self.observer.correct(gains, theta_rad, x_m, estimate);
+                        // Cancel the force the filter sees the model lacks.
+                        lqr_force_raw_n(&config.gains, &estimate) - self.observer.disturbance_n()
+                    }
+                    None => lqr_force_raw_n(&config.gains, &estimate),
+                };
+                if let Some(action) = config.balance.integral.as_ref() {
+                    request_n += self.integrator.force_n(action);
+                }
+                let (feed_forward_n, friction_n) = match config.balance.dead_band.as_ref() {
+                    Some(ff) => {
+                        let share = ff.share(request_n);
+                        (ff.offset_n * share, ff.coulomb_n * share)
+                    }
+                    None => (0.0, 0.0),
+                };
+                let force_n = saturate_force_n(request_n + feed_forward_n, config.force_limit_n);
+                let duty = force_to_duty_scaled(force_n, estimate.x_dot_m_s, &derived.actuator);
+                if let Some(action) = config.balance.integral.as_ref() {
+                    let cap = derived.actuator.duty_cap_counts;
+                    let at_cap = if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 };
+                    // The measured x, not the estimate: a force the filter's
+                    // model lacks biases its x̂, and the integral must null
+                    // where the cart really is.
+                    self.integrator.advance(action, x_m - config.gains.x_ref_m, at_cap);
+                }
+                if let Some(o) = config.balance.observer.as_ref() {
+                    // The filter's model has no friction: tell it the force
+                    // left after the friction the feed-forward pays for.
+                    self.pending_prior_force_n = Some(o.applied_force_n(duty, estimate.x_dot_m_s) - friction_n);
+                }
+                (duty, force_n)
             }
             (Command::SwingUp, Some(su)) => {
                 // The law wants θ the short way from upright: the
@@ -166,6 +238,14 @@ impl Controller {
         };
         // Belt and braces: a killed controller never drives the motor.
         let duty = if supervised.mode.is_killed() { 0 } else { duty };
+        if !balancing {
+            self.integrator.reset();
+            if let Some(gains) = config.balance.observer.as_ref() {
+                self.observer.idle(gains.applied_force_n(duty, x_dot_m_s));
+            }
+        } else if supervised.mode.is_killed() {
+            self.pending_prior_force_n = None;
+        }
 
         StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n, swing_energy }
     }

@@ -31,6 +31,16 @@ pub const BAUD: u32 = 1_000_000;
 /// runs swing-up scenarios with this latency, so both model the same loop.
 pub const SWING_UP_LEAD_US: u32 = 700;
 
+/// The least sample-to-PWM lead of a firmware whose balancing runs the
+/// Kalman filter (`observer.rs`), µs: its RUNNING step (the correction, the
+/// law, the dead band and the integral, in f32 library calls) measured mean
+/// 9 466 and max 13 315 cycles (832 µs) in simavr over
+/// `scenarios/quiet-balance.toml`, past the seed's 500 µs; 900 µs = 14 400
+/// cycles. `twin lqr --observer` designs the filter for at least this
+/// latency, and the firmware samples as early as the filter's design says,
+/// so the twin, the filter and the firmware model one loop.
+pub const OBSERVER_LEAD_US: u32 = 900;
+
 /// The RAM a firmware must leave untouched at its deepest stack, bytes of
 /// the ATmega328P's 2048: a quarter, so one more feature or a deeper call
 /// does not put the stack into `.bss` silently (PIL measures it on every

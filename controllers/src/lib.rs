@@ -9,6 +9,7 @@
 pub mod design;
 
 pub mod actuator;
+pub mod compensation;
 pub mod config;
 pub mod controller;
 pub mod encoder;
@@ -16,11 +17,12 @@ pub mod estimator;
 pub mod fbits;
 pub mod firmware;
 pub mod lqr;
+pub mod observer;
 pub mod supervisor;
 pub mod swing_up;
 pub mod telemetry;
 
-pub use config::{ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use config::{BalanceOptions, ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
 pub use controller::{BoardInputs, Controller, StepOutput};
 pub use estimator::StateEstimate;
 pub use supervisor::{Event, KillReason, Mode};

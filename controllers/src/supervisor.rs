@@ -172,8 +172,11 @@ pub struct SupervisorOutput {
     pub swing_theta_rad: f32,
 }
 
-/// Most stillness samples the fixed buffer can hold.
-pub const MAX_STILL_SAMPLES: usize = 32;
+/// Most stillness samples the fixed buffer can hold: the most any rig here
+/// asks for (the seed's 20; pendule-pi 5, lab-mpc 10). Every sample is 4
+/// bytes of the ATmega328P's RAM, which the balancing filter needs more
+/// (32 left too little headroom with it: docs/firmware.md).
+pub const MAX_STILL_SAMPLES: usize = 20;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum StillPhase {
@@ -219,7 +222,15 @@ pub struct Supervisor {
     /// AVR does in a few cycles where a soft-float compare takes ~100 — with
     /// f32 the check took the step to 8154 cycles, past the 8000-cycle
     /// latency budget (measured in processor-in-the-loop, docs/pil.md).
-    still_samples: [i32; MAX_STILL_SAMPLES],
+    ///
+    /// Each is held as its offset from `still_base` in an i16 (half the
+    /// RAM of the counts): a sample more than i16::MAX counts (32 turns of
+    /// the seed's pendulum) from the base starts the sampling again from it,
+    /// which changes no verdict — no window of consecutive samples that
+    /// holds it can lie within a band of a few counts.
+    still_samples: [i16; MAX_STILL_SAMPLES],
+    /// The counts the ring's offsets are taken from: the first sample.
+    still_base: i32,
     still_next: usize,
     still_count: usize,
     /// Time of the latest stillness sample, or the start of the jog phase.
@@ -276,6 +287,7 @@ impl Supervisor {
             zeros,
             still_phase: StillPhase::Sampling,
             still_samples: [0; MAX_STILL_SAMPLES],
+            still_base: 0,
             still_next: 0,
             still_count: 0,
             phase_time_us: 0,
@@ -482,14 +494,25 @@ impl Supervisor {
         self.still_phase = StillPhase::Sampling;
         self.still_next = 0;
         self.still_count = 0;
+        self.still_base = pendulum_counts;
         self.push_still_sample(pendulum_counts);
         self.phase_time_us = now_us;
     }
 
     fn push_still_sample(&mut self, pendulum_counts: i32) {
+        let offset = match i16::try_from(pendulum_counts.wrapping_sub(self.still_base)) {
+            Ok(offset) => offset,
+            Err(_) => {
+                // Too far from the base to be still with anything before it.
+                self.still_base = pendulum_counts;
+                self.still_next = 0;
+                self.still_count = 0;
+                0
+            }
+        };
         // `% MAX` keeps the index provably in bounds.
         let slot = self.still_next % MAX_STILL_SAMPLES;
-        self.still_samples[slot] = pendulum_counts;
+        self.still_samples[slot] = offset;
         self.still_next = (slot + 1) % MAX_STILL_SAMPLES;
         if self.still_count < MAX_STILL_SAMPLES {
             self.still_count += 1;
@@ -508,8 +531,8 @@ impl Supervisor {
         if self.still_count < required {
             return false;
         }
-        let mut lowest = i32::MAX;
-        let mut highest = i32::MIN;
+        let mut lowest = i16::MAX;
+        let mut highest = i16::MIN;
         // Walk back from the newest sample; indices stay in bounds by `%`.
         for age in 1..=required {
             let slot = (self.still_next + MAX_STILL_SAMPLES - age) % MAX_STILL_SAMPLES;
@@ -522,7 +545,7 @@ impl Supervisor {
             }
         }
         // The span in counts (≤ a few thousand) is exact in f32.
-        (highest.wrapping_sub(lowest) as f32) * rad_per_count <= config.still_band_rad
+        (i32::from(highest) - i32::from(lowest)) as f32 * rad_per_count <= config.still_band_rad
     }
 
     fn advance_still(&mut self, inputs: &BoardInputs, now_us: u32, config: &ControllerConfig, rad_per_count: f32) -> bool {

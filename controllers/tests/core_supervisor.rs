@@ -340,3 +340,60 @@ proptest! {
         }
     }
 }
+
+/// A supervisor through homing and centring (the switch found, the cart
+/// back 8000 counts), waiting for the pendulum to be still.
+fn waiting_still() -> (Supervisor, u32) {
+    let mut s = Supervisor::new();
+    let mut now = 0u32;
+    for (cart, switch) in [(0, true), (0, false), (-8000, false)] {
+        s.step(&inputs(cart, 0, switch), now, &SEED);
+        now += PERIOD_US;
+    }
+    assert_eq!(s.mode(), Mode::WaitingStill);
+    (s, now - PERIOD_US)
+}
+
+/// The stillness ring holds offsets from its first sample in i16: a
+/// pendulum resting 40 turns of counts from where sampling began (past the
+/// i16 range) must still be found still, after the samples it really
+/// rested for, and never sooner.
+#[test]
+fn stillness_far_from_the_first_sample_is_judged_on_the_samples_after_it() {
+    let run = |far: i32| {
+        let (mut s, mut now) = waiting_still();
+        // Half a second hanging at 0, then at rest `far` counts away.
+        for _ in 0..250 {
+            now += PERIOD_US;
+            s.step(&inputs(-8000, 0, false), now, &SEED);
+        }
+        let mut steps: i64 = 0;
+        while s.mode() == Mode::WaitingStill {
+            now += PERIOD_US;
+            s.step(&inputs(-8000, far, false), now, &SEED);
+            steps += 1;
+            assert!(steps < 5000, "never still at {far}");
+        }
+        steps
+    };
+    let near = run(3000);
+    let far = run(40 * 1024);
+    // Both wait for 20 samples at rest (≈2 s of 2 ms steps) then jog.
+    assert!((1040..=1160).contains(&near), "{near}");
+    assert!((1040..=1160).contains(&far), "{far}");
+    assert!((near - far).abs() <= 50, "{near} vs {far}");
+}
+
+/// Counts 64 turns apart are the same i16: the ring must not take a
+/// pendulum jumping between them for one at rest.
+#[test]
+fn counts_an_i16_wrap_apart_are_not_still() {
+    let (mut s, mut now) = waiting_still();
+    for k in 0..2500 {
+        now += PERIOD_US;
+        // Sampled every 100 ms = 50 steps: alternate per sample.
+        let pend = if (k / 50) % 2 == 0 { 0 } else { 65_536 };
+        s.step(&inputs(-8000, pend, false), now, &SEED);
+        assert_eq!(s.mode(), Mode::WaitingStill, "step {k}");
+    }
+}

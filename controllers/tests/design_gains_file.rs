@@ -33,6 +33,7 @@ fn sample() -> GainsFile {
             gravity_m_s2: 9.8,
         },
         swing_up: None,
+        balance: Default::default(),
     }
 }
 

@@ -146,6 +146,9 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         let step_cycles = timer::cycles_since(start);
         #[cfg(feature = "bench-loop-cycles")]
         let step_cycles = loop_cycles;
+        // The duty is out: the rest of the step (the balancing filter's
+        // prior) costs no latency.
+        controller.finish_step();
 
         if let Some(event) = out.event {
             let e = EventLine { seq, t_us: now_us, event };

@@ -237,7 +237,8 @@ fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Res
     let g = resolve_gains(rig, &[GainsChoice::RigDefault]).map_err(|e| ReplayError::Input(format!("closed-loop replay needs the flashed gains: {e}")))?;
     notes.extend(g.warning());
     let period_s = fw.header.period_us as f64 * 1e-6;
-    let config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
+    let mut config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
+    g.balance.apply(rig, period_s, &mut config).map_err(|e| ReplayError::Input(format!("{}: {e}", g.source)))?;
     let hash = GainsHash::of(&config.gains.k);
     if hash != fw.header.gains_hash {
         notes.push(format!("the log's gains hash {} differs from {hash} of {}: the twin's controller is not the one flashed", fw.header.gains_hash, g.source));

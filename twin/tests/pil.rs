@@ -29,6 +29,19 @@ fn setup(scenario: &str) -> SimSetup {
     SimSetup::prepare(&sc, &path, &Rig::seed(), None).unwrap()
 }
 
+/// The firmware met its deadlines and every record arrived, and its run
+/// agrees with SIL (the pulses PWM model) within the PIL tolerance; SIL's
+/// outcome for the caller's own checks.
+fn clean_and_agreeing(o: &RunOutcome, pil_trace: &TrajectoryTrace, sil: &SimSetup) -> RunOutcome {
+    let p = o.pil.as_ref().expect("a PIL report");
+    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_running_max, p.deadline_cycles);
+    assert_eq!((p.damaged_lines, p.missing_records, p.dropped_records), (0, 0, 0));
+    let (s, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
+    let a = agreement::agreement(pil_trace, &sil_trace, "sil-pulses");
+    assert!(a.within_tolerance, "{a:?}");
+    s
+}
+
 fn run_traced(setup: &SimSetup) -> (RunOutcome, TrajectoryTrace) {
     let mut trace = TrajectoryTrace::default();
     let o = sim::run(setup, &mut [&mut trace]).unwrap();
@@ -72,15 +85,43 @@ fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
     let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&quiet).unwrap());
     // The scenario's criteria include the steady RMS of x (1 cm) and θ (one count).
     assert!(o.pass, "{:?}", o.criteria);
-    let p = o.pil.as_ref().unwrap();
-    assert_eq!(p.missed_deadlines, 0, "step max {} cycles, deadline {}", p.step_cycles_running_max, p.deadline_cycles);
-    assert_eq!((p.damaged_lines, p.missing_records, p.dropped_records), (0, 0, 0));
-    let (s, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
+    let s = clean_and_agreeing(&o, &pil_trace, &sil);
     assert!(s.pass, "{:?}", s.criteria);
-    let a = agreement::agreement(&pil_trace, &sil_trace, "sil-pulses");
-    assert!(a.within_tolerance, "{a:?}");
     let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
     assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
+}
+
+#[test]
+fn the_integral_and_dead_band_run_on_the_firmware_within_budget_as_in_sil() {
+    let Some(lqi) = elf("quiet-lqi") else { return };
+    let sil = setup("quiet-balance-lqi.toml");
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&lqi).unwrap());
+    // The criteria: steady RMS x ≤ 1 cm, θ ≤ one count, and ≥ 512 B of RAM
+    // never touched (the config's additions and the filter's state included).
+    assert!(o.pass, "{:?}", o.criteria);
+    assert_eq!(o.pil.as_ref().unwrap().latency_us, 500, "the integral and the feed-forward fit the seed's lead");
+    let s = clean_and_agreeing(&o, &pil_trace, &sil);
+    assert!(s.pass, "{:?}", s.criteria);
+    // Both centre the cart: steady RMS x under 2 mm in each.
+    let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
+    assert!(pm < 0.002 && sm < 0.002, "steady RMS x: PIL {pm}, SIL {sm}");
+}
+
+#[test]
+fn the_kalman_filter_runs_on_the_flashed_firmware_as_in_sil() {
+    let Some(elf_path) = elf("startup-observer") else { return };
+    let path = repo().join("scenarios/startup-sequence.toml");
+    let gains = repo().join("model/rigs/seed/gains-quiet-observer.toml");
+    let sil = SimSetup::prepare(&Scenario::load(&path).unwrap(), &path, &Rig::seed(), Some(&gains)).unwrap();
+    // The filter was designed for the lead its firmware samples at.
+    assert!((sil.latency_s - 0.0009).abs() < 1e-12, "{}", sil.latency_s);
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&elf_path).unwrap());
+    // Homing, the lift, the catch, balancing on the filter; ≥ 512 B of RAM free.
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    assert_eq!(p.latency_us, controllers::firmware::OBSERVER_LEAD_US);
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+    clean_and_agreeing(&o, &pil_trace, &sil);
 }
 
 #[test]

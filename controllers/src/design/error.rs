@@ -112,6 +112,12 @@ pub enum DesignError {
         /// Of which matrix.
         what: &'static str,
     },
+    /// The balancing filter (or the integral action) cannot be designed for
+    /// this rig and these parameters.
+    Observer {
+        /// What is wrong, with the numbers.
+        message: String,
+    },
 }
 
 impl fmt::Display for DesignError {
@@ -209,6 +215,7 @@ impl fmt::Display for DesignError {
             Self::EigenDecomposition { what } => {
                 write!(f, "the eigenvalue decomposition of {what} did not converge")
             }
+            Self::Observer { message } => write!(f, "{message}"),
         }
     }
 }

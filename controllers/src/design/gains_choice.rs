@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use model::Rig;
 
-use super::{GainsFile, GainsFileError, RigStamp, SwingUpParams};
+use super::{BalanceParams, GainsFile, GainsFileError, RigStamp, SwingUpParams};
 
 /// One place gains may come from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +47,8 @@ pub struct ResolvedGains {
     pub mismatch: Option<String>,
     /// The gains file's `[swing_up]` (never for inline gains).
     pub swing_up: Option<SwingUpParams>,
+    /// The gains file's observer, integral and dead band (none inline).
+    pub balance: BalanceParams,
 }
 
 /// Why no usable gains were found.
@@ -118,12 +120,12 @@ pub fn stamp_mismatch(gains: &GainsFile, path: &str, rig: &Rig) -> Option<String
 pub fn resolve(rig: &Rig, choices: &[GainsChoice]) -> Result<ResolvedGains, GainsError> {
     let from_file = |g: GainsFile, shown: String| {
         let mismatch = stamp_mismatch(&g, &shown, rig);
-        ResolvedGains { k: g.k, period_s: g.period_s, source: shown, mismatch, swing_up: g.swing_up }
+        ResolvedGains { k: g.k, period_s: g.period_s, source: shown, mismatch, swing_up: g.swing_up, balance: g.balance }
     };
     for c in choices {
         match *c {
             GainsChoice::File(Some(path)) => return Ok(from_file(load(path)?, path.display().to_string())),
-            GainsChoice::Inline(Some(k), where_) => return Ok(ResolvedGains { k, period_s: None, source: where_.to_string(), mismatch: None, swing_up: None }),
+            GainsChoice::Inline(Some(k), where_) => return Ok(ResolvedGains { k, period_s: None, source: where_.to_string(), mismatch: None, swing_up: None, balance: BalanceParams::default() }),
             GainsChoice::RigDefault => {
                 if let Some((path, text)) = &rig.default_gains {
                     let shown = path.display().to_string();

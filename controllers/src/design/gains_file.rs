@@ -44,6 +44,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 use super::lqr::Method;
+use super::compensation::BalanceParams;
 use super::swing_up::SwingUpParams;
 
 /// The rig model a gain was designed on.
@@ -89,6 +90,11 @@ pub struct GainsFile {
     /// gains balance only, after a lift by hand.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_up: Option<SwingUpParams>,
+    /// What the balancing law adds to K: `[balance.observer]` (the Kalman
+    /// filter, `twin lqr --observer`), `[balance.integral]` (LQI, `k` then
+    /// designed with it) and `[balance.dead_band]`; absent: the seed's law.
+    #[serde(default, skip_serializing_if = "BalanceParams::is_empty")]
+    pub balance: BalanceParams,
 }
 
 /// Why a gains file could not be read or written.
@@ -244,6 +250,15 @@ impl GainsFile {
         }
         if let Some(su) = &self.swing_up {
             su.check().map_err(|p| problem(format!("swing_up.{}", p.key), p.message))?;
+        }
+        if let Some(o) = &self.balance.observer {
+            o.check().map_err(|p| problem(format!("balance.observer.{}", p.key), p.message))?;
+        }
+        if let Some(i) = &self.balance.integral {
+            i.check().map_err(|p| problem(format!("balance.integral.{}", p.key), p.message))?;
+        }
+        if let Some(d) = &self.balance.dead_band {
+            d.check().map_err(|p| problem(format!("balance.dead_band.{}", p.key), p.message))?;
         }
         Ok(())
     }

@@ -15,16 +15,19 @@
 //! * [`rig_config`]: a rig's hardware profile → the controller's constants.
 //! * [`swing_up`]: the gains file's `[swing_up]` → the swing-up's constants.
 
+pub mod compensation;
 pub mod discretize;
 pub mod error;
 pub mod gains_choice;
 pub mod gains_file;
 pub mod lqr;
+pub mod observer;
 pub mod riccati;
 pub mod rig_config;
 pub mod swing_up;
 mod validate;
 
+pub use compensation::{BalanceParams, DeadBandParams, IntegralParams, design_lqi};
 pub use discretize::{SampledCost, sampled_cost, zoh};
 pub use error::DesignError;
 pub use gains_choice::{GainsChoice, GainsError, ResolvedGains, resolve as resolve_gains, rig_stamp, stamp_mismatch};
@@ -32,6 +35,7 @@ pub use gains_file::{GainsFile, GainsFileError, RigStamp};
 pub use lqr::{
     LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
 };
+pub use observer::{NoiseSpec, ObserverDesign, ObserverParams, design_observer, observer_gains, rig_noise};
 pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};
 pub use swing_up::{SwingUpParams, swing_up_config};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};

@@ -11,7 +11,7 @@ use model::Rig;
 
 use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, TrackingGains};
 use crate::supervisor::MAX_STILL_SAMPLES;
-use crate::{ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
+use crate::{BalanceOptions, ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
 
 /// Why a rig cannot be mapped to the controller's constants: the value at
 /// fault and what was expected.
@@ -153,6 +153,7 @@ fn config_of(rig: &Rig, gains: [f64; 4], period_s: f64, estimator: EstimatorChoi
         jog_duration_us: micros("safety.jog_time_s", s.jog_time_s.value)?,
         velocity_estimator,
         gains: Gains { k: gains.map(|k| k as f32), x_ref_m: 0.0 },
+        balance: BalanceOptions::NONE,
         swing_up: None,
     })
 }
@@ -214,6 +215,7 @@ pub fn config_rust_expr(config: &ControllerConfig) -> String {
     field("gains", format!(
         "::controllers::Gains {{ k: [{}, {}, {}, {}], x_ref_m: {} }}",
         f(k[0]), f(k[1]), f(k[2]), f(k[3]), f(c.gains.x_ref_m)));
+    field("balance", balance_expr(&c.balance, f));
     field("swing_up", match &c.swing_up {
         None => "None".to_string(),
         Some(su) => format!(
@@ -224,6 +226,29 @@ pub fn config_rust_expr(config: &ControllerConfig) -> String {
     });
     s.push('}');
     s
+}
+
+/// `BalanceOptions` as a Rust expression, every f32 through `f`.
+fn balance_expr(b: &BalanceOptions, f: fn(f32) -> String) -> String {
+    let list = |v: &[f32]| v.iter().map(|x| f(*x)).collect::<Vec<_>>().join(", ");
+    let observer = match &b.observer {
+        None => "None".to_string(),
+        Some(o) => format!(
+            "Some(::controllers::observer::ObserverGains {{ phi: [{}], gamma_new: [{}], gamma_old: [{}], correction: [{}], force_per_duty_n: {}, force_per_m_s: {} }})",
+            o.phi.iter().map(|r| format!("[{}]", list(r))).collect::<Vec<_>>().join(", "),
+            list(&o.gamma_new), list(&o.gamma_old),
+            o.correction.iter().map(|r| format!("[{}]", list(r))).collect::<Vec<_>>().join(", "),
+            f(o.force_per_duty_n), f(o.force_per_m_s)),
+    };
+    let integral = match &b.integral {
+        None => "None".to_string(),
+        Some(i) => format!("Some(::controllers::compensation::IntegralAction {{ k_i: {}, period_s: {}, z_limit_m_s: {} }})", f(i.k_i), f(i.period_s), f(i.z_limit_m_s)),
+    };
+    let dead_band = match &b.dead_band {
+        None => "None".to_string(),
+        Some(d) => format!("Some(::controllers::compensation::DeadBandFeedForward {{ offset_n: {}, coulomb_n: {}, per_band_n: {} }})", f(d.offset_n), f(d.coulomb_n), f(d.per_band_n)),
+    };
+    format!("::controllers::BalanceOptions {{ observer: {observer}, integral: {integral}, dead_band: {dead_band} }}")
 }
 
 #[cfg(test)]
@@ -237,7 +262,7 @@ mod tests {
         let text = config_rust_expr(&c);
         // Debug lists every field; each must appear once as `name:`.
         let debug = format!("{c:?}");
-        for name in ["cart_encoder", "pendulum_encoder", "pulley_radius_m", "actuator_c_m_s2_per_v", "actuator_d_per_s", "cart_mass_kg", "supply_v", "pwm_max", "duty_cap", "control_period_s", "force_limit_n", "half_travel_m", "kill_margin_m", "kill_angle_rad", "lift_window_rad", "still_band_rad", "still_samples", "still_sample_period_us", "homing_duty", "centring_duty", "jog_duty", "jog_duration_us", "velocity_estimator", "gains", "swing_up"] {
+        for name in ["cart_encoder", "pendulum_encoder", "pulley_radius_m", "actuator_c_m_s2_per_v", "actuator_d_per_s", "cart_mass_kg", "supply_v", "pwm_max", "duty_cap", "control_period_s", "force_limit_n", "half_travel_m", "kill_margin_m", "kill_angle_rad", "lift_window_rad", "still_band_rad", "still_samples", "still_sample_period_us", "homing_duty", "centring_duty", "jog_duty", "jog_duration_us", "velocity_estimator", "gains", "balance", "swing_up"] {
             assert!(debug.contains(&format!("{name}:")), "{name} is not a field any more");
             assert_eq!(text.matches(&format!("\n    {name}: ")).count(), 1, "{name} in\n{text}");
         }

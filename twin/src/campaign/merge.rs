@@ -52,6 +52,7 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
         rules: first.rules,
         firmware: first.firmware.as_ref().map(PathBuf::from),
         swing_up: first.swing_up,
+        balance: first.balance.clone(),
     };
     let cross: Vec<_> = parts.iter().filter_map(|p| p.cross_check.as_ref()).flat_map(|c| c.runs.iter().cloned()).collect();
     Ok(campaign.report(None, records, wall).with_cross_check(cross))

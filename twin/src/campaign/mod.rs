@@ -57,12 +57,23 @@ pub struct Campaign {
     /// A swing-up campaign: every run starts hanging and pumps with these
     /// parameters, then balances with K (absent: balance runs).
     pub swing_up: Option<SwingUpParams>,
+    /// The gains file's observer, integral and dead band, given to every run.
+    pub balance: controllers::design::BalanceParams,
 }
 
 impl Campaign {
     /// The scenario of run `index`.
     pub fn scenario(&self, index: u64) -> Result<Scenario, TwinError> {
-        sample_scenario(&self.rig, self.k, self.swing_up.as_ref(), self.seed, index, &self.limits)
+        let mut s = sample_scenario(&self.rig, self.k, self.swing_up.as_ref(), self.seed, index, &self.limits)?;
+        // A balancing filter's firmware samples as early as the filter was
+        // designed for: the latency's draw moves up by the difference.
+        if let (Some(o), Some(latency)) = (&self.balance.observer, s.controller.latency_s) {
+            let nominal = self.rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value);
+            let period = s.controller.period_s.unwrap_or(o.period_s);
+            s.controller.latency_s = Some((latency + (o.latency_s - nominal).max(0.0)).clamp(0.0, period));
+        }
+        s.controller.balance = self.balance.clone();
+        Ok(s)
     }
 
     /// Run `index`, from its scenario to its record.

@@ -89,6 +89,9 @@ pub struct Report {
     /// A swing-up campaign's parameters (absent: balance runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_up: Option<SwingUpParams>,
+    /// The observer, integral and dead band every run balanced with.
+    #[serde(default, skip_serializing_if = "controllers::design::BalanceParams::is_empty")]
+    pub balance: controllers::design::BalanceParams,
     /// The fast path's re-runs on rapier (absent: the campaign ran on rapier).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cross_check: Option<CrossCheck>,
@@ -202,6 +205,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         records,
         firmware: campaign.firmware.as_ref().map(|p| p.display().to_string()),
         swing_up: campaign.swing_up,
+        balance: campaign.balance.clone(),
         cross_check: None,
         wall_time_s,
     }

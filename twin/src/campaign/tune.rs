@@ -38,6 +38,9 @@ pub struct Candidate {
     /// diag(Q) for (θ, θ̇, x, ẋ).
     pub q: [f64; 4],
     pub k: [f64; 4],
+    /// The observer, integral and dead band designed with K (the search's
+    /// additions, the same for every candidate).
+    pub balance: design::BalanceParams,
     pub report: Report,
     /// p95 of the runs' steady RMS x (m) and θ (rad).
     pub p95_rms_x_m: f64,
@@ -67,7 +70,7 @@ pub fn theta_count_rad(rig: &Rig) -> f64 {
 }
 
 /// Judges a candidate's campaign.
-pub fn judge(q: [f64; 4], k: [f64; 4], report: Report, theta_count_rad: f64) -> Candidate {
+pub fn judge(q: [f64; 4], k: [f64; 4], balance: design::BalanceParams, report: Report, theta_count_rad: f64) -> Candidate {
     let p95 = |name: &str| report.distributions.get(name).and_then(|d| d.p95).unwrap_or(f64::INFINITY);
     let (x, th, sat) = (p95("steady_rms_x_m"), p95("steady_rms_theta_rad"), p95("time_in_saturation_s"));
     let mut why_not = Vec::new();
@@ -83,15 +86,18 @@ pub fn judge(q: [f64; 4], k: [f64; 4], report: Report, theta_count_rad: f64) -> 
         why_not.push("no steady window in some runs".into());
     }
     let score = why_not.is_empty().then(|| x / TARGET_RMS_X_M + th / theta_count_rad);
-    Candidate { q, k, report, p95_rms_x_m: x, p95_rms_theta_rad: th, p95_saturation_s: sat, score, why_not }
+    Candidate { q, k, balance, report, p95_rms_x_m: x, p95_rms_theta_rad: th, p95_saturation_s: sat, score, why_not }
 }
 
+/// What a candidate's Q designs: K and the balancing additions.
+pub type CandidateDesign<'a> = &'a dyn Fn([f64; 4]) -> Result<([f64; 4], design::BalanceParams), TwinError>;
+
 /// Every candidate's campaign (`base`'s rig, seed, runs and limits; its
-/// gains replaced), each handed to `on_row` as it ends; the index of the
-/// lowest J among the feasible.
+/// gains and additions replaced by `design`'s), each handed to `on_row` as
+/// it ends; the index of the lowest J among the feasible.
 pub fn tune(
     base: &Campaign,
-    period_s: f64,
+    design: CandidateDesign,
     jobs: usize,
     progress: &dyn Fn(&[f64; 4]) -> Box<dyn Progress>,
     on_row: &mut dyn FnMut(&Candidate),
@@ -102,10 +108,10 @@ pub fn tune(
         for q_x in Q_X {
             for q_x_dot in Q_X_DOT {
                 let q = [q_theta, 1.0, q_x, q_x_dot];
-                let k = design_k(&base.rig, q, period_s)?;
-                let campaign = Campaign { k, gains_source: "tune".into(), firmware: None, ..base.clone() };
+                let (k, balance) = design(q)?;
+                let campaign = Campaign { k, gains_source: "tune".into(), firmware: None, balance: balance.clone(), ..base.clone() };
                 let records = run_indices(&campaign, &shard_indices(base.runs, None), jobs, progress(&q).as_ref())?;
-                let row = judge(q, k, campaign.report(None, records, 0.0), unit);
+                let row = judge(q, k, balance, campaign.report(None, records, 0.0), unit);
                 on_row(&row);
                 rows.push(row);
             }

@@ -55,6 +55,127 @@ pub struct LqrArgs {
     /// Write the gains file (TOML) here.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub balance: BalanceArgs,
+}
+
+/// What the balancing law may add to K (each written to the gains file).
+#[derive(Args, Debug, Clone, Default)]
+pub struct BalanceArgs {
+    /// Also design the balancing filter: a steady-state Kalman filter on the
+    /// rig's model at the period, for the encoders' quantisation and the
+    /// rig's force disturbance (`[balance.observer]`).
+    #[arg(long)]
+    pub observer: bool,
+    /// The filter's force disturbance σ in newtons (default: from the rig's
+    /// identified friction and duty step).
+    #[arg(long, value_name = "N", value_parser = parse_positive, requires = "observer")]
+    pub force_noise: Option<f64>,
+    /// The filter's torque disturbance on the pendulum σ in N·m (default 0):
+    /// how little it may trust its own model of the pendulum.
+    #[arg(long, value_name = "N_M", value_parser = parse_positive, requires = "observer")]
+    pub torque_noise: Option<f64>,
+    /// Give the filter a fifth state, a force on the cart its model lacks
+    /// (friction, an actuator error), as a random walk of this intensity in
+    /// N/√s; the law cancels it.
+    #[arg(long, value_name = "N_PER_SQRT_S", value_parser = parse_positive, requires = "observer")]
+    pub disturbance: Option<f64>,
+    /// Integral action on the cart position (LQI) with this weight on
+    /// ∫(x − x_ref)dt; K is designed with it (`[balance.integral]`, sampled only).
+    #[arg(long, value_name = "Q_I", value_parser = parse_positive)]
+    pub integral: Option<f64>,
+    /// The most force the integral may add, N.
+    #[arg(long, value_name = "N", value_parser = parse_positive, default_value_t = DEFAULT_INTEGRAL_LIMIT_N)]
+    pub integral_limit: f64,
+    /// Add the dead-band feed-forward (`[balance.dead_band]`): the rig's Coulomb
+    /// friction plus half a duty count, in the direction the law asks.
+    #[arg(long)]
+    pub dead_band: bool,
+    /// The request at which the whole feed-forward applies, N.
+    #[arg(long, value_name = "N", value_parser = parse_positive, default_value_t = DEFAULT_DEAD_BAND_WIDTH_N, requires = "dead_band")]
+    pub dead_band_width: f64,
+}
+
+impl BalanceArgs {
+    /// The flags as written on a command line (empty: none), for headers.
+    pub fn flags(&self) -> String {
+        let mut s = String::new();
+        if self.observer {
+            s.push_str(" --observer");
+        }
+        if let Some(f) = self.force_noise {
+            s.push_str(&format!(" --force-noise {f}"));
+        }
+        if let Some(t) = self.torque_noise {
+            s.push_str(&format!(" --torque-noise {t}"));
+        }
+        if let Some(d) = self.disturbance {
+            s.push_str(&format!(" --disturbance {d}"));
+        }
+        if let Some(q) = self.integral {
+            s.push_str(&format!(" --integral {q}"));
+            if self.integral_limit != DEFAULT_INTEGRAL_LIMIT_N {
+                s.push_str(&format!(" --integral-limit {}", self.integral_limit));
+            }
+        }
+        if self.dead_band {
+            s.push_str(" --dead-band");
+            if self.dead_band_width != DEFAULT_DEAD_BAND_WIDTH_N {
+                s.push_str(&format!(" --dead-band-width {}", self.dead_band_width));
+            }
+        }
+        s
+    }
+}
+
+/// The integral's force limit unless told: 0.5 N, about eight duty counts
+/// on the seed — enough to cancel friction, too little to fight the law.
+pub const DEFAULT_INTEGRAL_LIMIT_N: f64 = 0.5;
+/// The feed-forward's band unless told: 0.1 N, about a duty count and a half.
+pub const DEFAULT_DEAD_BAND_WIDTH_N: f64 = 0.1;
+
+fn parse_positive(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(format!("{v}: expected a finite number > 0")) }
+}
+
+/// K (from the LQI design when asked) and the balancing additions.
+pub(crate) fn design_with_additions(
+    rig: &model::Rig,
+    q: [f64; 4],
+    k_plain: [f64; 4],
+    period_s: Option<f64>,
+    args: &BalanceArgs,
+) -> Result<([f64; 4], design::BalanceParams), TwinError> {
+    let mut params = design::BalanceParams::default();
+    if !(args.observer || args.integral.is_some() || args.dead_band) {
+        return Ok((k_plain, params));
+    }
+    let period_s = period_s.ok_or_else(|| TwinError::Input(
+        "--observer, --integral and --dead-band are for a sampled design: use --method sampled (or discrete) with the loop's period".into()))?;
+    let mut k = k_plain;
+    if let Some(q_i) = args.integral {
+        let (k4, k_i) = design::design_lqi(rig, q, q_i, period_s)?;
+        k = k4;
+        params.integral = Some(design::IntegralParams { q_i, k_i, limit_n: args.integral_limit });
+    }
+    let config = design::controller_config(rig, k, period_s, design::EstimatorChoice::BackwardDifference)?;
+    if args.observer {
+        let mut spec = design::rig_noise(rig, &config)?;
+        if let Some(f) = args.force_noise {
+            spec.force_sd_n = f;
+        }
+        if let Some(t) = args.torque_noise {
+            spec.torque_sd_n_m = t;
+        }
+        spec.disturbance_n_per_sqrt_s = args.disturbance;
+        let o = design::design_observer(rig, &config, period_s, &spec)?;
+        params.observer = Some(o.params);
+    }
+    if args.dead_band {
+        params.dead_band = Some(design::DeadBandParams::from_rig(rig, &config, args.dead_band_width)?);
+    }
+    Ok((k, params))
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -114,7 +235,10 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
     let r = DMatrix::from_element(1, 1, args.r);
     let d = design::design(method, &a, &b, &q, &r, period_s)?;
     let k = d.k_row();
-    let k4 = [k[0], k[1], k[2], k[3]];
+    if args.balance.integral.is_some() && method != Method::Sampled {
+        return Err(TwinError::Input("--integral designs with the sampled method: add --method sampled".into()));
+    }
+    let (k4, balance) = design_with_additions(&rig, args.q.0, [k[0], k[1], k[2], k[3]], d.period_s, &args.balance)?;
 
     if let Some(path) = &args.out {
         let file = GainsFile {
@@ -126,6 +250,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             designed_with: format!("twin lqr {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
             swing_up: None,
+            balance: balance.clone(),
         };
         let header = format!("# LQR gains for rig '{}', written by `twin lqr`. F = -K (theta, theta_dot, x - x_ref, x_dot).\n", rig.id);
         write_redesigned(path, &header, file)?;
@@ -143,6 +268,9 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             "riccati_residual": d.riccati_residual,
             "rig": rig.id,
             "fingerprint": rig.fingerprint(),
+            "observer": balance.observer.as_ref().map(|o| json!({"force_sd_n": o.force_sd_n, "torque_sd_n_m": o.torque_sd_n_m, "theta_sd_rad": o.theta_sd_rad, "x_sd_m": o.x_sd_m, "latency_s": o.latency_s, "disturbance_n_per_sqrt_s": o.disturbance_n_per_sqrt_s, "correction": o.correction})),
+            "integral": balance.integral.map(|i| json!({"q_i": i.q_i, "k_i": i.k_i, "limit_n": i.limit_n})),
+            "dead_band": balance.dead_band.map(|d| json!({"coulomb_n": d.coulomb_n, "truncation_n": d.truncation_n, "band_n": d.band_n})),
         });
         println!("{}", serde_json::to_string_pretty(&out).map_err(|e| TwinError::Input(e.to_string()))?);
     } else {
@@ -165,6 +293,20 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
                 let mags: Vec<String> = d.closed_loop_magnitudes().iter().map(|m| format!("{m:.6}")).collect();
                 println!("  magnitudes: {}", mags.join(", "));
             }
+        }
+        if args.balance.integral.is_some() {
+            println!("  (K designed with the integral as a fifth state; closed-loop figures above are the 4-state design's)");
+        }
+        if let Some(o) = &balance.observer {
+            println!("  observer: steady-state Kalman filter, σ_F {:.4} N, σ_τ {:.2e} N·m, σ_θ {:.3e} rad, σ_x {:.3e} m, latency {} s{}", o.force_sd_n, o.torque_sd_n_m, o.theta_sd_rad, o.x_sd_m, o.latency_s,
+                o.disturbance_n_per_sqrt_s.map_or(String::new(), |q| format!(", disturbance state {q} N/√s")));
+            println!("    M (θ, x) = {}", o.correction.iter().map(|r| format!("[{:.4e}, {:.4e}]", r[0], r[1])).collect::<Vec<_>>().join(", "));
+        }
+        if let Some(i) = &balance.integral {
+            println!("  integral: q_i {}, k_i {:.6} N/(m·s), limit {} N", i.q_i, i.k_i, i.limit_n);
+        }
+        if let Some(d) = &balance.dead_band {
+            println!("  dead band: {:.4} N friction + {:.4} N truncation over a {} N band", d.coulomb_n, d.truncation_n, d.band_n);
         }
         if let Some(p) = &args.out {
             println!("  wrote {}", p.display());

@@ -94,6 +94,7 @@ pub fn run(a: &SwingUpArgs) -> Result<ExitCode, TwinError> {
         rules: VerdictRules::default(),
         firmware: None,
         swing_up: None,
+        balance: gains.balance.clone(),
     };
     let start = match (gains.swing_up, a.fresh) {
         (Some(p), false) => SwingUpParams { max_duty, ..p },

@@ -37,6 +37,11 @@ pub struct TuneArgs {
     /// 0.001 for a 1 kHz loop on the seed).
     #[arg(long, value_name = "S")]
     pub period: Option<f64>,
+    /// The campaigns' tap on the bob, N·s (default: the campaign's 0.01).
+    /// `--tap 0` judges the balance's quietness alone; the chosen gains
+    /// still need a campaign with the tap (`twin validate`) to be trusted.
+    #[arg(long, value_name = "N_S")]
+    pub tap: Option<f64>,
     /// Threads (default: all cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
@@ -46,6 +51,9 @@ pub struct TuneArgs {
     /// Write the check's JSON report.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// What every candidate balances with beside K (designed for its Q).
+    #[command(flatten)]
+    pub balance: super::lqr_cmd::BalanceArgs,
 }
 
 fn print_row(c: &Candidate) {
@@ -84,15 +92,23 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
     }
     let jobs = a.jobs.unwrap_or(0);
     let physics_dt = crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S;
+    let tap_n_s = match a.tap {
+        Some(t) if !(t.is_finite() && (0.0..=1.0).contains(&t)) => {
+            return Err(TwinError::Input(format!("--tap {t}: expected an impulse in [0, 1] N·s")));
+        }
+        Some(t) => t,
+        None => CampaignLimits::for_rig(&rig).tap_n_s,
+    };
     let limits = CampaignLimits {
         duration_s: a.duration,
+        tap_n_s,
         control_period_s: ((period_s - rig_period_s).abs() > 1e-12).then_some(period_s),
         plant: CampaignPlant::Analytic { rk4_step_s: physics_dt, cross_check_fraction: 0.02 },
         ..CampaignLimits::for_rig(&rig)
     };
     // The builder's gains only fill the campaign's K until each candidate's.
     let base_gains = resolve_gains(&rig, &[GainsChoice::RigDefault])?;
-    let base = Campaign { rig: rig.clone(), k: base_gains.k, gains_source: "tune".into(), seed: a.seed, runs: a.runs, limits, rules: VerdictRules::default(), firmware: None, swing_up: None };
+    let base = Campaign { rig: rig.clone(), k: base_gains.k, gains_source: "tune".into(), seed: a.seed, runs: a.runs, limits, rules: VerdictRules::default(), firmware: None, swing_up: None, balance: Default::default() };
     let unit = tune::theta_count_rad(&rig);
     println!(
         "tuning LQR on rig {}: Q = diag(qθ, 1, qx, qẋ), R = 1, sampled-data at {period_s} s; {} runs of {} s per candidate on the fast path, seed {}",
@@ -105,7 +121,11 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
     );
     println!("{:>16} {:>38} {:>7} {:>9} {:>9} {:>8} {:>6} {:>6} {:>8}", "Q diag", "K", "pass %", "x mm", "θ mrad", "cap s", "PM °", "DM ms", "J");
     let start = Instant::now();
-    let (rows, best) = tune::tune(&base, period_s, jobs, &|_| Box::new(()), &mut print_row)?;
+    let design = |q: [f64; 4]| {
+        let k = tune::design_k(&rig, q, period_s)?;
+        super::lqr_cmd::design_with_additions(&rig, q, k, Some(period_s), &a.balance)
+    };
+    let (rows, best) = tune::tune(&base, &design, jobs, &|_| Box::new(()), &mut print_row)?;
     println!("search: {} candidates in {:.1} s", rows.len(), start.elapsed().as_secs_f64());
     let Some(best) = best.map(|i| &rows[i]) else {
         println!("no candidate is feasible: nothing written");
@@ -114,14 +134,14 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
     println!("chosen: Q = diag({}), K = [{}], J = {:.3}", best.q.map(|v| v.to_string()).join(", "), best.k.map(|v| format!("{v:.6}")).join(", "), best.score.unwrap_or(f64::NAN));
 
     // The check: other draws, the cross-check on rapier, the verdict.
-    let check = Campaign { k: best.k, gains_source: "twin tune".into(), seed: a.seed + 1, runs: a.confirm, ..base.clone() };
+    let check = Campaign { k: best.k, gains_source: "twin tune".into(), seed: a.seed + 1, runs: a.confirm, balance: best.balance.clone(), ..base.clone() };
     let indices = campaign::shard_indices(a.confirm, None);
     let t0 = Instant::now();
     let records = campaign::run_indices(&check, &indices, jobs, &Shown::new("check", a.confirm))?;
     let cross = cross_check(&check, &records, jobs, &())?;
     let report = check.report(None, records, t0.elapsed().as_secs_f64()).with_cross_check(cross);
     print_report(&report);
-    let checked = tune::judge(best.q, best.k, report.clone(), unit);
+    let checked = tune::judge(best.q, best.k, best.balance.clone(), report.clone(), unit);
     println!(
         "  check: p95 steady RMS x {:.2} mm, θ {:.2} mrad; {:.1} s",
         1e3 * checked.p95_rms_x_m,
@@ -141,6 +161,7 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
             designed_with: format!("twin tune {}", env!("CARGO_PKG_VERSION")),
             rig: rig_stamp(&rig),
             swing_up: None,
+            balance: best.balance.clone(),
         };
         let header = format!(
             "# LQR gains for rig '{}' chosen by `twin tune --runs {} --confirm {} --seed {} --duration {}{}`:\n\
@@ -152,7 +173,7 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
             a.confirm,
             a.seed,
             a.duration,
-            a.period.map_or(String::new(), |p| format!(" --period {p}")),
+            format!("{}{}{}", a.period.map_or(String::new(), |p| format!(" --period {p}")), a.tap.map_or(String::new(), |t| format!(" --tap {t}")), a.balance.flags()),
             a.confirm,
             1e3 * checked.p95_rms_x_m,
             1e3 * checked.p95_rms_theta_rad,

@@ -384,7 +384,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
             limits.control_period_s = Some(p);
         }
     }
-    let c = Campaign { rig, k: gains.k, gains_source: gains.source, seed: a.seed, runs: a.runs, limits, rules, firmware: a.firmware.clone(), swing_up };
+    let c = Campaign { rig, k: gains.k, gains_source: gains.source, seed: a.seed, runs: a.runs, limits, rules, firmware: a.firmware.clone(), swing_up, balance: gains.balance };
     if a.sweep_q {
         print_sweep_header(&c, c.rig.hardware.as_ref().map_or(0.002, |h| h.control.period_s.value));
         let (rows, best) = campaign::sweep_q(&c, jobs, &|qt, qx| Box::new(Shown::new(&format!("qθ={qt} qx={qx}"), c.runs)), &mut print_sweep_row)?;

@@ -199,6 +199,11 @@ pub struct ControllerSpec {
     /// keys), which beat the gains file's; a campaign writes its runs so.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_up_gains: Option<SwingUpParams>,
+    /// Inline balancing additions (the gains file's `[balance.observer]`,
+    /// `[balance.integral]`, `[balance.dead_band]` tables), which beat the gains file's
+    /// when any is given; a campaign writes its runs so.
+    #[serde(default, skip_serializing_if = "controllers::design::BalanceParams::is_empty")]
+    pub balance: controllers::design::BalanceParams,
     /// Caps the swing-up's duty for this run below its table's `max_duty`
     /// (PWM counts, 1 ..= the rig's cap): the swing-up at a lower cap.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -118,8 +118,8 @@ impl SimSetup {
 
         let mut warnings = Vec::new();
         let mut swing_up_params = None;
-        let (k, gains_source, design_period, gains_chosen) = if c.kind == ControllerKind::None {
-            (None, "none".to_string(), None, false)
+        let (k, gains_source, design_period, gains_chosen, balance) = if c.kind == ControllerKind::None {
+            (None, "none".to_string(), None, false, controllers::design::BalanceParams::default())
         } else {
             let scenario_gains = scenario.gains_path(scenario_path);
             let g = resolve_gains(
@@ -152,7 +152,8 @@ impl SimSetup {
                 }
             }
             let chosen = gains_override.is_some() || c.k.is_some() || c.gains.is_some();
-            (Some(g.k), g.source, g.period_s, chosen)
+            let balance = if c.balance.is_empty() { g.balance } else { c.balance.clone() };
+            (Some(g.k), g.source, g.period_s, chosen, balance)
         };
 
         let rig_period = rig.hardware.as_ref().map(|h| h.control.period_s.value);
@@ -163,6 +164,12 @@ impl SimSetup {
         // A swing-up firmware samples earlier: its longer step needs the
         // contract's lead (controllers::firmware::SWING_UP_LEAD_US).
         let default_latency_s = if swings_up { rig_latency_s.max(swing_up_lead_s()) } else { rig_latency_s };
+        // A balancing filter's firmware samples as early as the filter was
+        // designed for (controllers::firmware::OBSERVER_LEAD_US).
+        let default_latency_s = match &balance.observer {
+            Some(o) => default_latency_s.max(o.latency_s),
+            None => default_latency_s,
+        };
         let latency_s = c.latency_s.unwrap_or(default_latency_s);
         let solver_iterations = scenario.plant.solver_iterations.unwrap_or(DEFAULT_SOLVER_ITERATIONS);
         if to_ns(physics_dt_s) == 0 || to_ns(control_period_s) == 0 {
@@ -182,6 +189,10 @@ impl SimSetup {
                 // world the controller meets, never the constants it was flashed with.
                 let mut config = controller_config(base_rig, k, control_period_s, est)?;
                 config.gains.x_ref_m = c.x_ref_m as f32;
+                // The filter and the integral are flashed for the design's
+                // period; a run's period is the clock's spread about it.
+                balance.apply(base_rig, design_period.unwrap_or(control_period_s), &mut config)
+                    .map_err(|e| TwinError::Input(format!("{gains_source}: {e}")))?;
                 if swings_up {
                     let params = swing_up_params.ok_or_else(|| TwinError::Input(format!(
                         "{shown}: the swing-up needs a gains file with a [swing_up] table ({} has none): design one with `twin swingup --out FILE`", gains_source)))?;
