@@ -17,6 +17,12 @@
 //!   hex `fingerprint` of the model's parameters, and the parameters the
 //!   linearisation used (`cart_mass_kg`, `pendulum_mass_kg`,
 //!   `com_distance_m`, `inertia_com_kg_m2`, `gravity_m_s2`).
+//! * `[swing_up]` (optional): the swing-up's parameters (`twin swingup`).
+//! * `[balance.observer]`, `[balance.integral]`, `[balance.dead_band]`
+//!   (optional): the Kalman filter, integral action and dead-band
+//!   feed-forward the balancing law adds to K (`twin lqr --observer
+//!   --integral Q_I --dead-band`; keys in `design::observer` and
+//!   `design::compensation`).
 //!
 //! ```toml
 //! k = [9.35777, 2.05238, -0.968795, -1.56884]
