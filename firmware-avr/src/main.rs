@@ -130,6 +130,8 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
     // telemetry) goes into step_cycles instead of the step alone.
     #[cfg(feature = "bench-loop-cycles")]
     let mut loop_cycles: u16 = 0;
+    #[cfg(feature = "bench-encode-cycles")]
+    let mut encode_cycles: u16 = 0;
     let mut line = [0u8; if MAX_RECORD_LEN > MAX_EVENT_LEN { MAX_RECORD_LEN } else { MAX_EVENT_LEN }];
     loop {
         timer::wait_tick();
@@ -142,10 +144,12 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         let now_us = timer::micros();
         let out = controller.step(inputs, now_us);
         timer::set_duty(out.duty);
-        #[cfg(not(feature = "bench-loop-cycles"))]
+        #[cfg(not(any(feature = "bench-loop-cycles", feature = "bench-encode-cycles")))]
         let step_cycles = timer::cycles_since(start);
         #[cfg(feature = "bench-loop-cycles")]
         let step_cycles = loop_cycles;
+        #[cfg(feature = "bench-encode-cycles")]
+        let step_cycles = encode_cycles;
         // The duty is out: the rest of the step (the balancing filter's
         // prior) costs no latency.
         controller.finish_step();
@@ -171,7 +175,14 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
             dropped,
             step_cycles,
         };
-        let sent = match telemetry::encode_record(&record, &mut line) {
+        #[cfg(feature = "bench-encode-cycles")]
+        let encode_start = timer::count();
+        let encoded = telemetry::encode_record(&record, &mut line);
+        #[cfg(feature = "bench-encode-cycles")]
+        {
+            encode_cycles = timer::cycles_since(encode_start);
+        }
+        let sent = match encoded {
             Some(n) => line.get(..n).is_some_and(uart::queue),
             None => false,
         };

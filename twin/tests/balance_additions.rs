@@ -41,6 +41,9 @@ fn the_integral_centres_the_cart_the_gains_alone_leave_off_centre() {
     // The tuned gains alone sit ≈ 5 mm off centre (the dead band holds
     // them); the integral removes it.
     assert!(x < 0.5 * px, "LQI {x} m vs gains alone {px} m");
+    // The summary names what the law adds.
+    assert_eq!(lqi["gains"]["balance"], serde_json::json!(["integral", "dead_band"]));
+    assert_eq!(plain["gains"]["balance"], serde_json::json!([]));
     let fx = lqi["final_x_m"].as_f64().unwrap();
     assert!(fx.abs() < 0.003, "final x {fx}");
 }

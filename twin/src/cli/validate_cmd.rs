@@ -234,6 +234,12 @@ fn print_cross_check(x: &CrossCheck) {
 
 pub(crate) fn print_report(r: &Report) {
     println!("validation of K = [{}] ({}) on rig {}", r.k.map(|v| format!("{v:.6}")).join(", "), r.gains_source, r.rig);
+    if !r.balance.is_empty() {
+        let b = &r.balance;
+        let names: Vec<&str> = [(b.observer.is_some(), "the Kalman filter"), (b.integral.is_some(), "integral action"), (b.dead_band.is_some(), "the dead-band feed-forward")]
+            .into_iter().filter_map(|(on, n)| on.then_some(n)).collect();
+        println!("  every run balances with {} (the margins below are the loop without them)", names.join(", "));
+    }
     if let Some(f) = &r.firmware {
         println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
     }

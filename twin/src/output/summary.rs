@@ -43,12 +43,22 @@ pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
         "solver_iterations": setup.solver_iterations,
         "control_period_s": setup.control_period_s,
         "latency_s": setup.latency_s,
-        "gains": { "k": setup.k, "source": setup.gains_source },
+        "gains": { "k": setup.k, "source": setup.gains_source, "balance": balance_names(setup) },
         "warnings": setup.warnings,
         "plant_measured": setup.measured.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
         "pil": o.pil,
         "events": o.events.iter().map(|e| json!({"t_s": e.t_s, "text": e.to_string()})).collect::<Vec<_>>(),
     })
+}
+
+/// Which balancing additions the controller runs (`observer`, `integral`,
+/// `dead_band`), for the JSON summary.
+fn balance_names(setup: &SimSetup) -> Vec<&'static str> {
+    let Some(b) = setup.config.as_ref().map(|c| c.balance) else { return Vec::new() };
+    [(b.observer.is_some(), "observer"), (b.integral.is_some(), "integral"), (b.dead_band.is_some(), "dead_band")]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
 }
 
 /// The human summary.
@@ -65,6 +75,22 @@ pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
     }
     if let Some(k) = setup.k {
         println!("  gains K = [{}] from {}", k.map(|v| format!("{v:.6}")).join(", "), setup.gains_source);
+    }
+    if let Some(c) = setup.config.as_ref() {
+        let b = &c.balance;
+        let mut parts = Vec::new();
+        if b.observer.is_some() {
+            parts.push("the Kalman filter estimates the state".to_string());
+        }
+        if let Some(i) = b.integral {
+            parts.push(format!("integral action k_i {:.4} N/(m·s) (≤ {:.3} N)", i.k_i, i.k_i.abs() * i.z_limit_m_s));
+        }
+        if let Some(d) = b.dead_band {
+            parts.push(format!("dead-band feed-forward {:.4} N over {:.3} N", d.offset_n, 1.0 / d.per_band_n));
+        }
+        if !parts.is_empty() {
+            println!("  balancing adds: {}", parts.join("; "));
+        }
     }
     for w in &setup.warnings {
         println!("  {w}");
