@@ -73,6 +73,34 @@ fn shards_merge_into_the_single_machine_report() {
 }
 
 #[test]
+fn without_wall_time_the_merged_shards_are_the_single_machine_report_byte_for_byte() {
+    let dir = scratch("cli_validate_no_wall_time");
+    validate(&dir, "whole", &["--no-wall-time", "--jobs", "2"]);
+    let whole = std::fs::read(dir.join("whole.json")).unwrap();
+    assert!(!String::from_utf8_lossy(&whole).contains("wall_time_s"));
+    let mut names = Vec::new();
+    for i in 0..4 {
+        let name = format!("shard{i}");
+        validate(&dir, &name, &["--shard", &format!("{i}/4"), "--no-wall-time", "--jobs", "1"]);
+        names.push(dir.join(format!("{name}.json")).display().to_string());
+    }
+    let merged = dir.join("merged.json");
+    let mut args = vec!["validate", "merge"];
+    args.extend(names.iter().map(String::as_str));
+    args.extend(["--no-wall-time", "--json", merged.to_str().unwrap()]);
+    let out = twin(&args);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read(&merged).unwrap() == whole, "the merged report's bytes differ from the single machine's");
+    // With the wall time kept (the default) the key is there.
+    let timed = dir.join("timed.json");
+    let mut args = vec!["validate", "merge"];
+    args.extend(names.iter().map(String::as_str));
+    args.extend(["--json", timed.to_str().unwrap()]);
+    twin(&args);
+    assert!(String::from_utf8_lossy(&std::fs::read(&timed).unwrap()).contains("\"wall_time_s\""));
+}
+
+#[test]
 fn a_failure_is_written_as_a_scenario_that_twin_run_reproduces() {
     let dir = scratch("cli_validate_failure");
     // A tight pass rule so runs fail: with the seed gains the cart wanders
@@ -225,4 +253,22 @@ fn bad_fast_path_flags_are_refused_with_a_reason() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(expect), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn a_campaign_too_big_for_one_process_is_refused_and_told_to_shard() {
+    let out = twin(&["validate", "--runs", "1000000000"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--runs 1000000000") && err.contains("--shard i/N"), "{err}");
+    // A merge of a report claiming such a campaign is refused before any
+    // record is gathered.
+    let dir = scratch("cli_validate_too_big");
+    validate(&dir, "small", &[]);
+    let text = std::fs::read_to_string(dir.join("small.json")).unwrap().replacen("\"runs\": 24", "\"runs\": 1000000000", 1);
+    let big = dir.join("big.json");
+    std::fs::write(&big, text).unwrap();
+    let out = twin(&["validate", "merge", big.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("a merge holds every run's record"), "{}", String::from_utf8_lossy(&out.stderr));
 }

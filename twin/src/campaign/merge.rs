@@ -19,10 +19,18 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
     let Some(first) = parts.first() else {
         return Err(TwinError::Input("no shard reports to merge".into()));
     };
+    if first.runs > super::report::MAX_RUNS_PER_PROCESS {
+        return Err(TwinError::Input(format!(
+            "{}: a campaign of {} runs: a merge holds every run's record, at most {}",
+            files[0].display(),
+            first.runs,
+            super::report::MAX_RUNS_PER_PROCESS
+        )));
+    }
     for (f, p) in files.iter().zip(&parts) {
-        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint || p.firmware != first.firmware || p.swing_up != first.swing_up {
+        if p.seed != first.seed || p.runs != first.runs || p.k != first.k || p.limits != first.limits || p.rig_fingerprint != first.rig_fingerprint || p.firmware != first.firmware || p.swing_up != first.swing_up || p.balance != first.balance {
             return Err(TwinError::Input(format!(
-                "{}: a shard of another campaign (seed, runs, gains, limits, rig or firmware differ from {})",
+                "{}: a shard of another campaign (seed, runs, gains and their balancing additions, limits, rig or firmware differ from {})",
                 f.display(),
                 files[0].display()
             )));
@@ -41,7 +49,7 @@ pub fn merge(rig: &Rig, files: &[PathBuf]) -> Result<Report, TwinError> {
     if records.len() as u64 != first.runs {
         return Err(TwinError::Input(format!("the shards hold {} of the campaign's {} runs: a shard is missing", records.len(), first.runs)));
     }
-    let wall: f64 = parts.iter().map(|p| p.wall_time_s).sum();
+    let wall: f64 = parts.iter().filter_map(|p| p.wall_time_s).sum();
     let campaign = Campaign {
         rig: rig.clone(),
         k: first.k,

@@ -37,7 +37,7 @@ pub mod tune;
 
 pub use merge::merge;
 pub use outputs::write_outputs;
-pub use report::{Distribution, Report, VerdictRules, distribution, report, shard_indices};
+pub use report::{Distribution, MAX_RUNS_PER_PROCESS, Report, VerdictRules, distribution, report, shard_indices, shard_len};
 pub use runner::{Progress, run_indices};
 pub use sweep::{SweepRow, sweep_q};
 

@@ -95,7 +95,10 @@ pub struct Report {
     /// The fast path's re-runs on rapier (absent: the campaign ran on rapier).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cross_check: Option<CrossCheck>,
-    pub wall_time_s: f64,
+    /// Seconds of wall clock the campaign took; `None` in a report written
+    /// with `--no-wall-time`, whose bytes then depend on the campaign alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_time_s: Option<f64>,
 }
 
 impl Report {
@@ -207,11 +210,25 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         swing_up: campaign.swing_up,
         balance: campaign.balance.clone(),
         cross_check: None,
-        wall_time_s,
+        wall_time_s: Some(wall_time_s),
     }
 }
 
 /// Which run indices shard `i` of `n` takes: every n-th from i.
+/// The most runs one process holds the records of (a campaign's shard, or
+/// a merge): ≈ 0.5 kB each, so 10⁶ is ≈ 0.5 GB. Larger campaigns are split
+/// with `--shard i/N` (docs/scale-out.md); more runs than this in one
+/// process would take its memory before they took its time.
+pub const MAX_RUNS_PER_PROCESS: u64 = 1_000_000;
+
+/// How many of `runs` shard `shard` takes.
+pub fn shard_len(runs: u64, shard: Option<(u64, u64)>) -> u64 {
+    match shard {
+        None => runs,
+        Some((i, n)) => runs / n + u64::from(i < runs % n),
+    }
+}
+
 pub fn shard_indices(runs: u64, shard: Option<(u64, u64)>) -> Vec<u64> {
     match shard {
         None => (0..runs).collect(),

@@ -146,7 +146,7 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
         "  check: p95 steady RMS x {:.2} mm, θ {:.2} mrad; {:.1} s",
         1e3 * checked.p95_rms_x_m,
         1e3 * checked.p95_rms_theta_rad,
-        report.wall_time_s
+        report.wall_time_s.unwrap_or(0.0)
     );
     if let Some(p) = &a.json {
         write_json(p, &report)?;

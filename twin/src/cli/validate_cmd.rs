@@ -40,6 +40,10 @@ pub struct MergeArgs {
     /// Write the merged JSON report.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Leave the wall time out of the JSON report, so the same campaign
+    /// gives the same bytes wherever and however it ran.
+    #[arg(long)]
+    pub no_wall_time: bool,
 }
 
 #[derive(Args, Debug)]
@@ -61,6 +65,11 @@ pub struct CampaignArgs {
     /// Write the JSON report (identical for the same seed except wall_time_s).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Leave the wall time out of the JSON report: the same campaign then
+    /// gives the same bytes on one machine, in shards merged, or under a
+    /// scheduler (docs/scale-out.md).
+    #[arg(long)]
+    pub no_wall_time: bool,
     /// Folder for the failure scenarios and recordings.
     #[arg(long, value_name = "DIR", default_value = "validate-out")]
     pub out: PathBuf,
@@ -294,6 +303,18 @@ pub(crate) fn print_report(r: &Report) {
 }
 
 pub(crate) fn write_json(path: &Path, r: &Report) -> Result<(), TwinError> {
+    write_report(path, r, true)
+}
+
+/// The report as JSON at `path`, with or without its wall time.
+fn write_report(path: &Path, r: &Report, wall_time: bool) -> Result<(), TwinError> {
+    let timeless;
+    let r = if wall_time {
+        r
+    } else {
+        timeless = Report { wall_time_s: None, ..r.clone() };
+        &timeless
+    };
     let text = serde_json::to_string_pretty(r).map_err(|e| TwinError::io(path, e))?;
     std::fs::write(path, text + "\n").map_err(|e| TwinError::io(path, format!("cannot write: {e}")))
 }
@@ -324,13 +345,21 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
         let r = campaign::merge(&rig, &m.files)?;
         print_report(&r);
         if let Some(p) = &m.json {
-            write_json(p, &r)?;
+            write_report(p, &r, !m.no_wall_time)?;
         }
         return Ok(if r.safe_to_flash { ExitCode::SUCCESS } else { ExitCode::from(1) });
     }
     let a = &args.run;
     if a.runs == 0 {
         return Err(TwinError::Input("--runs 0: expected at least one run".into()));
+    }
+    let held = campaign::shard_len(a.runs, a.shard);
+    if held > campaign::MAX_RUNS_PER_PROCESS {
+        return Err(TwinError::Input(format!(
+            "--runs {}: this process would hold {held} runs' records, at most {} fit one process; split the campaign with --shard i/N (docs/scale-out.md)",
+            a.runs,
+            campaign::MAX_RUNS_PER_PROCESS
+        )));
     }
     if !(0.0..=1.0).contains(&a.min_pass_rate) {
         return Err(TwinError::Input(format!("--min-pass-rate {}: expected a fraction in [0, 1]", a.min_pass_rate)));
@@ -439,7 +468,7 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
         println!("  recording: {}", p.display());
     }
     if let Some(p) = &a.json {
-        write_json(p, &r)?;
+        write_report(p, &r, !a.no_wall_time)?;
     }
     Ok(if r.safe_to_flash { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
