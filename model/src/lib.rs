@@ -14,6 +14,7 @@ pub mod params;
 pub mod profile;
 pub mod rig;
 pub mod spread;
+pub mod text_file;
 pub mod toml_place;
 pub mod urdf;
 

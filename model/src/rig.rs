@@ -314,7 +314,7 @@ pub struct ActuatorModel {
 }
 
 fn read(path: &Path) -> Result<String, ModelError> {
-    std::fs::read_to_string(path).map_err(|e| ModelError::Io { file: path.to_path_buf(), message: e.to_string() })
+    crate::text_file::read_bounded(path, crate::text_file::MAX_TEXT_FILE_BYTES).map_err(|message| ModelError::Io { file: path.to_path_buf(), message })
 }
 
 impl Rig {

@@ -82,7 +82,7 @@ pub fn rig_stamp(rig: &Rig) -> RigStamp {
 
 /// Reads a gains file.
 pub fn load(path: &Path) -> Result<GainsFile, GainsError> {
-    let text = std::fs::read_to_string(path).map_err(|e| GainsError::Read { path: path.to_path_buf(), message: e.to_string() })?;
+    let text = model::text_file::read_bounded(path, model::text_file::MAX_TEXT_FILE_BYTES).map_err(|message| GainsError::Read { path: path.to_path_buf(), message })?;
     Ok(GainsFile::from_toml_str(&text, &path.display().to_string())?)
 }
 

@@ -80,13 +80,16 @@ pub(crate) fn err(file: &Path, pos: Option<TextPos>, element: impl Into<String>,
 
 /// Parse a URDF file from disk.
 pub fn read_urdf_file(path: &Path) -> Result<Mechanics, ModelError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ModelError::Io { file: path.to_path_buf(), message: e.to_string() })?;
+    let text = crate::text_file::read_bounded(path, crate::text_file::MAX_TEXT_FILE_BYTES)
+        .map_err(|message| ModelError::Io { file: path.to_path_buf(), message })?;
     parse_urdf(path, &text)
 }
 
 /// Parse URDF text; `file` names it in error messages.
 pub fn parse_urdf(file: &Path, text: &str) -> Result<Mechanics, ModelError> {
+    // Before any recursive parser sees it: a deep nest would overflow the
+    // stack (an abort, not an error).
+    xml::check_depth(file, text, xml::MAX_DEPTH)?;
     let facts = xml::scan(file, text)?;
     let robot = urdf_rs::read_from_string(text)
         .map_err(|e| ModelError::UrdfSyntax { file: file.to_path_buf(), pos: None, message: e.to_string() })?;

@@ -30,6 +30,70 @@ pub(super) struct XmlJoint {
     pub dynamics_pos: Option<TextPos>,
 }
 
+/// The deepest element nesting accepted. A URDF nests four levels (robot,
+/// link, visual, geometry, box); the XML parsers recurse per level, and
+/// 200 000 levels overflowed the main thread's stack (measured: an abort).
+pub(crate) const MAX_DEPTH: usize = 64;
+
+/// Refuses XML nested deeper than `max` elements, at the element that goes
+/// past it, by a flat scan that recurses nowhere. Comments, CDATA,
+/// processing instructions, declarations and quoted attribute values are
+/// skipped; the parsers judge everything else.
+pub(crate) fn check_depth(file: &Path, text: &str, max: usize) -> Result<(), ModelError> {
+    let b = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0;
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        b[from..].windows(end.len()).position(|w| w == end).map_or(b.len(), |p| from + p + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = skip_to(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, b">");
+        } else {
+            // A start tag: to its '>' outside quotes; "/>" closes it.
+            let start = i;
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            let empty = j > 0 && j < b.len() && b[j - 1] == b'/';
+            if !empty {
+                depth += 1;
+                if depth > max {
+                    return Err(ModelError::UrdfSyntax {
+                        file: file.to_path_buf(),
+                        pos: Some(TextPos::of_offset(text, start)),
+                        message: format!("elements nested more than {max} deep: not a URDF (a URDF nests about four)"),
+                    });
+                }
+            }
+            i = j + 1;
+        }
+    }
+    Ok(())
+}
+
 pub(super) fn scan(file: &Path, text: &str) -> Result<XmlFacts, ModelError> {
     let doc = roxmltree::Document::parse(text).map_err(|e| {
         let p = e.pos();

@@ -32,7 +32,7 @@ impl std::error::Error for ScenarioError {}
 
 impl Scenario {
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path)
+        let text = model::text_file::read_bounded(path, model::text_file::MAX_TEXT_FILE_BYTES)
             .map_err(|e| ScenarioError { file: path.to_path_buf(), line: None, column: None, message: format!("cannot read: {e}") })?;
         Scenario::parse(path, &text)
     }
