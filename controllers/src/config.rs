@@ -36,6 +36,11 @@ pub struct BalanceOptions {
 impl BalanceOptions {
     /// None of them: the seed firmware's law.
     pub const NONE: Self = Self { observer: None, integral: None, dead_band: None };
+
+    /// True when none is configured.
+    pub const fn is_none(&self) -> bool {
+        self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none()
+    }
 }
 
 /// Which velocity estimator the controller runs for both encoders.

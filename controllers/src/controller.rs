@@ -174,13 +174,12 @@ impl Controller {
                 self.x_estimator.update_shared(x_m, now_us, &mut self.timing),
             )
         };
-        let estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
+        let mut estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
 
         let mut swing_energy = 0.0;
         let balancing = matches!(supervised.command, Command::Balance);
-        let mut estimate = estimate;
         let (duty, force_n) = match (supervised.command, config.swing_up.as_ref()) {
-            (Command::Balance, _) if config.balance.observer.is_none() && config.balance.integral.is_none() && config.balance.dead_band.is_none() => {
+            (Command::Balance, _) if config.balance.is_none() => {
                 // The seed firmware's law, operation for operation.
                 let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
                 (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
