@@ -25,3 +25,17 @@ fn devices_and_deep_nests_and_huge_campaigns_are_refused() {
         assert!(err.contains(expect), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_mesh_path_to_a_device_is_never_opened() {
+    // The twin projects boxes, cylinders and spheres; a mesh is drawn as
+    // nothing and its file is not read: /dev/zero cannot make it hang.
+    let dir = test_support::scratch("hostile_input_mesh");
+    let seed = std::fs::read_to_string(test_support::repo_root().join("model/rigs/seed/cartpole.urdf")).unwrap();
+    let first = seed.find("<cylinder").expect("the seed URDF draws a cylinder");
+    let end = first + seed[first..].find("/>").unwrap() + 2;
+    let urdf = dir.join("mesh.urdf");
+    std::fs::write(&urdf, format!("{}<mesh filename=\"/dev/zero\"/>{}", &seed[..first], &seed[end..])).unwrap();
+    let out = twin(&["model", "--urdf", urdf.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}
