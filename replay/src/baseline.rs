@@ -139,11 +139,12 @@ impl BuilderModel {
     /// The rig folder's `baseline.toml`, if it has one.
     pub fn of_rig_dir(dir: &Path) -> Result<Option<BuilderModel>, ReplayError> {
         let file = dir.join(FILE);
-        match std::fs::read_to_string(&file) {
-            Ok(text) => Ok(Some(BuilderModel::parse(&text, &file)?)),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(ReplayError::Input(format!("{}: cannot read: {e}", file.display()))),
+        if !file.exists() {
+            return Ok(None);
         }
+        let text = model::text_file::read_bounded(&file, model::text_file::MAX_TEXT_FILE_BYTES)
+            .map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", file.display())))?;
+        Ok(Some(BuilderModel::parse(&text, &file)?))
     }
 
     fn plant(&self) -> PlantParams {

@@ -185,7 +185,7 @@ impl MappingFile {
 
     /// Reads a mapping file.
     pub fn read(file: &Path) -> Result<MappingFile, ReplayError> {
-        let text = std::fs::read_to_string(file).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", file.display())))?;
+        let text = model::text_file::read_bounded(file, model::text_file::MAX_TEXT_FILE_BYTES).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", file.display())))?;
         MappingFile::parse(&text, file)
     }
 

@@ -75,7 +75,7 @@ fn print(r: &Identification) {
 /// file, comments included, stays as it is), then reloads the rig folder
 /// to prove the file still loads.
 fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &[String]) -> Result<(), ReplayError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", path.display())))?;
+    let text = model::text_file::read_bounded(path, model::text_file::MAX_TEXT_FILE_BYTES).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", path.display())))?;
     let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e| ReplayError::Input(format!("{}: {e}", path.display())))?;
     let mut values = toml_edit::InlineTable::new();
     let mut errors = toml_edit::InlineTable::new();
@@ -187,7 +187,7 @@ fn write_measured(path: &Path, r: &Identification, fitted: &model::Rig, files: &
     let dir = path.parent().unwrap_or(Path::new("."));
     let profile = model::HardwareProfile::parse(path, &out).map_err(|e| ReplayError::Input(format!("not written: {e}")))?;
     let urdf_path = dir.join(&profile.urdf);
-    let urdf = std::fs::read_to_string(&urdf_path).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", urdf_path.display())))?;
+    let urdf = model::text_file::read_bounded(&urdf_path, model::text_file::MAX_TEXT_FILE_BYTES).map_err(|e| ReplayError::Input(format!("{}: cannot read: {e}", urdf_path.display())))?;
     model::Rig::from_texts(model::RigOrigin::Directory(dir.to_path_buf()), path, &out, &urdf_path, &urdf)
         .map_err(|e| ReplayError::Input(format!("not written: {e}")))?;
     let tmp = path.with_extension("toml.tmp");
