@@ -12,12 +12,11 @@
 //! average); the band is where the whole offset applies.
 
 use model::Rig;
-use model::linear::{Equilibrium, linearise};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::error::DesignError;
-use super::lqr::{Method, design};
+use super::lqr::{Method, design, upright_ab};
 use super::observer::{ObserverParams, observer_gains};
 use crate::ControllerConfig;
 use crate::compensation::{DeadBandFeedForward, IntegralAction};
@@ -148,16 +147,13 @@ pub fn design_lqi(rig: &Rig, q: [f64; 4], q_i: f64, period_s: f64) -> Result<([f
     if !(q_i.is_finite() && q_i > 0.0) {
         return Err(DesignError::Observer { message: format!("integral weight q_i = {q_i}: expected > 0") });
     }
-    let lin = linearise(&rig.plant(), Equilibrium::Upright);
+    let (a4, b4) = upright_ab(rig);
     let mut a = DMatrix::zeros(5, 5);
-    for r in 0..4 {
-        for c in 0..4 {
-            a[(r, c)] = lin.a[(r, c)];
-        }
-    }
+    a.view_mut((0, 0), (4, 4)).copy_from(&a4);
     // ż = x − x_ref.
     a[(4, 2)] = 1.0;
-    let b = DMatrix::from_fn(5, 1, |r, _| if r < 4 { lin.b[r] } else { 0.0 });
+    let mut b = DMatrix::zeros(5, 1);
+    b.view_mut((0, 0), (4, 1)).copy_from(&b4);
     let qm = DMatrix::from_diagonal(&DVector::from_row_slice(&[q[0], q[1], q[2], q[3], q_i]));
     let r = DMatrix::from_element(1, 1, 1.0);
     let d = design(Method::Sampled, &a, &b, &qm, &r, Some(period_s))?;

@@ -239,6 +239,13 @@ pub fn dare_lqr(
     Ok(d)
 }
 
+/// The rig's model about the upright as the design's matrices: A (4×4) and
+/// B (4×1, the force on the cart), state (θ, θ̇, x, ẋ).
+pub fn upright_ab(rig: &model::Rig) -> (DMatrix<f64>, DMatrix<f64>) {
+    let lin = model::linear::linearise(&rig.plant(), model::linear::Equilibrium::Upright);
+    (DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]), DMatrix::from_fn(4, 1, |r, _| lin.b[r]))
+}
+
 /// Sampled-data LQR: minimises the continuous cost ∫(xᵀQx + uᵀRu)dt of the
 /// continuous plant driven by a ZOH input updated every `period_s`. The cost
 /// over one sample is Σ xₖᵀQd xₖ + 2xₖᵀNd uₖ + uₖᵀRd uₖ (Van Loan, see

@@ -33,7 +33,7 @@ pub use error::DesignError;
 pub use gains_choice::{GainsChoice, GainsError, ResolvedGains, resolve as resolve_gains, rig_stamp, stamp_mismatch};
 pub use gains_file::{GainsFile, GainsFileError, RigStamp};
 pub use lqr::{
-    LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr,
+    LqrDesign, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr, upright_ab,
 };
 pub use observer::{NoiseSpec, ObserverDesign, ObserverParams, design_observer, observer_gains, rig_noise};
 pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};

@@ -17,11 +17,11 @@
 //! of the filter's Riccati equation, which is the control DARE of (Φᵀ, Cᵀ).
 
 use model::Rig;
-use model::linear::{Equilibrium, linearise};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use super::discretize::zoh;
+use super::lqr::upright_ab;
 use super::error::DesignError;
 use super::riccati::solve_dare;
 use crate::ControllerConfig;
@@ -158,9 +158,7 @@ fn sampled_model(rig: &Rig, period_s: f64, latency_s: f64) -> Result<[DMatrix<f6
     if !(latency_s >= 0.0 && latency_s < period_s) {
         return Err(DesignError::Observer { message: format!("latency {latency_s} s: the filter needs 0 ≤ latency < the period {period_s} s") });
     }
-    let lin = linearise(&rig.plant(), Equilibrium::Upright);
-    let a = DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]);
-    let b = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
+    let (a, b) = upright_ab(rig);
     if (0..4).any(|r| a[(r, 2)] != 0.0) {
         return Err(DesignError::Observer { message: "the linear model depends on the cart's position; the filter assumes it does not".into() });
     }

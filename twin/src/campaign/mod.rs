@@ -64,16 +64,7 @@ pub struct Campaign {
 impl Campaign {
     /// The scenario of run `index`.
     pub fn scenario(&self, index: u64) -> Result<Scenario, TwinError> {
-        let mut s = sample_scenario(&self.rig, self.k, self.swing_up.as_ref(), self.seed, index, &self.limits)?;
-        // A balancing filter's firmware samples as early as the filter was
-        // designed for: the latency's draw moves up by the difference.
-        if let (Some(o), Some(latency)) = (&self.balance.observer, s.controller.latency_s) {
-            let nominal = self.rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value);
-            let period = s.controller.period_s.unwrap_or(o.period_s);
-            s.controller.latency_s = Some((latency + (o.latency_s - nominal).max(0.0)).clamp(0.0, period));
-        }
-        s.controller.balance = self.balance.clone();
-        Ok(s)
+        sample_scenario(&self.rig, self.k, self.swing_up.as_ref(), &self.balance, self.seed, index, &self.limits)
     }
 
     /// Run `index`, from its scenario to its record.
@@ -264,7 +255,15 @@ pub struct RunRecord {
 }
 
 /// The scenario of run `index`: everything drawn from (seed, index).
-pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>, seed: u64, index: u64, lim: &CampaignLimits) -> Result<Scenario, TwinError> {
+pub fn sample_scenario(
+    rig: &Rig,
+    k: [f64; 4],
+    swing_up: Option<&SwingUpParams>,
+    balance: &controllers::design::BalanceParams,
+    seed: u64,
+    index: u64,
+    lim: &CampaignLimits,
+) -> Result<Scenario, TwinError> {
     // Sample around the rig as measured: that is the best estimate of the
     // real plant. Identified values (with standard errors) are drawn
     // jointly from their own uncertainty (model::spread), the rest within
@@ -313,6 +312,9 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>,
     let period = nominal_period + rng.uniform(-period_tol, period_tol);
     // A swing-up firmware samples at its own lead: the same spread about it.
     let nominal_latency = if swing_up.is_some() { h.control.latency_s.value.max(crate::sim::swing_up_lead_s()) } else { h.control.latency_s.value };
+    // A balancing filter's firmware samples as early as the filter was
+    // designed for (the same rule as `sim::setup`'s default latency).
+    let nominal_latency = balance.observer.as_ref().map_or(nominal_latency, |o| nominal_latency.max(o.latency_s));
     let latency = (nominal_latency + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
     // A swing-up starts about hanging (θ = π from upright); the draws are
     // the same as a balance run's, in the same order.
@@ -352,6 +354,7 @@ pub fn sample_scenario(rig: &Rig, k: [f64; 4], swing_up: Option<&SwingUpParams>,
             period_s: Some(period),
             latency_s: Some(latency),
             swing_up_gains: swing_up.copied(),
+            balance: balance.clone(),
             ..ControllerSpec::default()
         },
         sensors,

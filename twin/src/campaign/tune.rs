@@ -17,7 +17,6 @@
 
 use controllers::design::{self, Method};
 use model::Rig;
-use model::linear::{self, Equilibrium};
 use nalgebra::{DMatrix, DVector};
 
 use super::{Campaign, Progress, Report, run_indices, shard_indices};
@@ -54,9 +53,7 @@ pub struct Candidate {
 
 /// The sampled-data LQR gains of `q` (R = 1) for `rig` at `period_s`.
 pub fn design_k(rig: &Rig, q: [f64; 4], period_s: f64) -> Result<[f64; 4], TwinError> {
-    let lin = linear::linearise(&rig.plant(), Equilibrium::Upright);
-    let a = DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]);
-    let b = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
+    let (a, b) = design::upright_ab(rig);
     let qm = DMatrix::from_diagonal(&DVector::from_row_slice(&q));
     let r = DMatrix::from_element(1, 1, 1.0);
     let d = design::design(Method::Sampled, &a, &b, &qm, &r, Some(period_s))?;

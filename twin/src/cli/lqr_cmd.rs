@@ -5,7 +5,6 @@ use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
 use controllers::design::{self, GainsFile, Method};
-use model::linear::{self, Equilibrium};
 use nalgebra::DMatrix;
 use serde_json::json;
 
@@ -228,9 +227,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             })?,
         }),
     };
-    let lin = linear::linearise(&rig.plant(), Equilibrium::Upright);
-    let a = DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]);
-    let b = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
+    let (a, b) = design::upright_ab(&rig);
     let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&args.q.0));
     let r = DMatrix::from_element(1, 1, args.r);
     let d = design::design(method, &a, &b, &q, &r, period_s)?;
