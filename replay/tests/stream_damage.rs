@@ -291,3 +291,30 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_reset_mid_line_loses_the_cut_line_not_the_segment_after_it() {
+    // The firmware resets while sending record 100: the half line it sent
+    // runs straight into the new header (no line end between them).
+    let first = clean(100, 0, 1000);
+    let cut = record(100, 201_000, 0);
+    let after = clean(50, 0, 5000);
+    let mut log = join(&first);
+    log.extend_from_slice(&cut[..cut.len() / 2]);
+    log.extend_from_slice(&join(&after));
+    let r = read(&log);
+    assert_eq!(r.analyzer.segments.len(), 2, "{:?}", r.analyzer.damage.lines());
+    assert_eq!(r.records.len(), 150, "{:?}", r.analyzer.damage.lines());
+    assert_eq!(r.records.iter().filter(|x| x.segment == 1).count(), 50);
+    assert_eq!(lines_of(&r, DamageKind::Reboot), vec![102]);
+    assert_eq!(lines_of(&r, DamageKind::BadChecksum), vec![102]);
+    assert_eq!(r.analyzer.damage.total_damage(), 1, "the cut line alone: {:?}", r.analyzer.damage.lines());
+    // A header that is damaged too is not taken: its CRC decides.
+    let mut bad = join(&first);
+    bad.extend_from_slice(&cut[..cut.len() / 2]);
+    let mut h = after[0].clone();
+    h[20] ^= 0x01;
+    bad.extend_from_slice(&h);
+    let r = read(&bad);
+    assert_eq!(r.analyzer.segments.len(), 1);
+}

@@ -380,6 +380,18 @@ impl LogAnalyzer {
                 Err(_) => Err(DamageKind::Partial),
             },
         };
+        // A reset mid-line glues the cut line to the new header (the firmware
+        // starts the header without a line end). The header's own CRC says
+        // whether the tail is one; if so only the cut line is lost, not the
+        // whole segment that follows.
+        if let (Err(kind), Some(h)) = (&parsed, embedded_header(&raw)) {
+            let kind = if self.segments.is_empty() { DamageKind::BeforeHeader } else { *kind };
+            self.damage.note(kind, line_no, 1);
+            if !self.segments.is_empty() {
+                self.damage.note(DamageKind::Reboot, line_no, 1);
+            }
+            return Some(self.header(line_no, h));
+        }
         if self.segments.is_empty() {
             return match parsed {
                 Ok(Line::Header(h)) => Some(self.header(line_no, h)),
@@ -488,6 +500,20 @@ impl LogAnalyzer {
         }
         self.previous = Some(item);
         Some(Item::Record(item))
+    }
+}
+
+/// A valid header at the end of a damaged line (after a reset cut it).
+fn embedded_header(raw: &RawLine<'_>) -> Option<HeaderLine> {
+    const START: &[u8] = b"H,proto=";
+    let bytes = match raw {
+        RawLine::Complete(b) | RawLine::Unterminated(b) => *b,
+        RawLine::TooLong { .. } => return None,
+    };
+    let at = bytes.windows(START.len()).rposition(|w| w == START).filter(|&i| i > 0)?;
+    match parse_line(&bytes[at..]) {
+        Ok(Line::Header(h)) => Some(h),
+        _ => None,
     }
 }
 
