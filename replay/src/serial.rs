@@ -4,6 +4,14 @@
 //! The bytes go to the file unchanged (the file is the evidence; parsing is
 //! for the statistics only). The file is flushed and `fsync`ed at least
 //! once a second, so a capture that is killed loses at most the last second.
+//!
+//! An existing file is never overwritten: the capture refuses it unless told
+//! to append (`--append`, e.g. to go on after a capture that was killed).
+//! With `--reconnect` a port that vanishes (a USB adapter pulled, a board
+//! re-enumerated behind a `/dev/serial/by-id/` link) is waited for and
+//! reopened, and the capture goes on into the same file; the soak test
+//! (`replay/tests/capture_soak.rs`, docs/replay.md) measures what each kind
+//! of fault costs.
 
 use std::io::{Read, Write};
 use std::path::PathBuf;
@@ -42,6 +50,10 @@ pub struct CaptureOptions {
     pub duration_s: Option<f64>,
     /// Statistics on stderr once a second.
     pub live: bool,
+    /// Add to an existing file instead of refusing it.
+    pub append: bool,
+    /// When the port closes or vanishes, wait for it and go on.
+    pub reconnect: bool,
 }
 
 /// What a capture saw.
@@ -61,6 +73,11 @@ pub struct CaptureStats {
     pub stopped_by: String,
     /// fsyncs made.
     pub syncs: u64,
+    /// Times the port closed or vanished and was opened again.
+    pub reconnects: u64,
+    /// Time without a port, s (from the read that found it gone to the
+    /// open that found it back).
+    pub port_lost_s: f64,
 }
 
 impl CaptureStats {
@@ -74,22 +91,55 @@ impl CaptureStats {
             self.checksum_errors,
             self.damage,
             self.dropped_counter.map_or("-".to_string(), |d| d.to_string())
-        )
+        ) + &if self.reconnects > 0 { format!(", reconnects {} ({:.1} s without the port)", self.reconnects, self.port_lost_s) } else { String::new() }
+    }
+}
+
+fn open_port(opts: &CaptureOptions) -> Result<serialport::TTYPort, serialport::Error> {
+    serialport::new(&opts.port, opts.baud).timeout(Duration::from_millis(100)).open_native()
+}
+
+/// Opens the output: a new file, or the end of an existing one with
+/// `append`; an existing file without it is refused (it may be the only
+/// copy of a run).
+fn open_output(opts: &CaptureOptions) -> Result<std::fs::File, ReplayError> {
+    let mut o = std::fs::OpenOptions::new();
+    if opts.append {
+        o.append(true).create(true);
+    } else {
+        o.write(true).create_new(true);
+    }
+    o.open(&opts.out).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::AlreadyExists {
+            ReplayError::Input(format!(
+                "{}: exists; a capture never overwrites a file: give --append to add to it, or another --out",
+                opts.out.display()
+            ))
+        } else {
+            ReplayError::io(&opts.out, e)
+        }
+    })
+}
+
+/// What a read that ended the port means: stop, or (with `reconnect`) wait
+/// for the port to come back.
+fn port_lost(opts: &CaptureOptions, stats: &mut CaptureStats, why: String) -> Option<Instant> {
+    if opts.reconnect {
+        if opts.live {
+            eprintln!("capture: {} {why}; waiting for it to come back", opts.port);
+        }
+        Some(Instant::now())
+    } else {
+        stats.stopped_by = why;
+        None
     }
 }
 
 /// Captures until Ctrl-C, the duration, or the port closing.
 pub fn capture(opts: &CaptureOptions) -> Result<CaptureStats, ReplayError> {
-    let mut port = serialport::new(&opts.port, opts.baud)
-        .timeout(Duration::from_millis(100))
-        .open_native()
+    let mut port = open_port(opts)
         .map_err(|e| ReplayError::Input(format!("{}: cannot open the serial port at {} baud: {e}", opts.port, opts.baud)))?;
-    let file = std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .open(&opts.out)
-        .map_err(|e| ReplayError::io(&opts.out, e))?;
+    let file = open_output(opts)?;
     let mut out = std::io::BufWriter::with_capacity(64 * 1024, file);
     let io = |e: std::io::Error| ReplayError::io(&opts.out, e);
 
@@ -101,6 +151,8 @@ pub fn capture(opts: &CaptureOptions) -> Result<CaptureStats, ReplayError> {
     let mut last_sync = Instant::now();
     let mut records_at_sync = 0u64;
     let deadline = opts.duration_s.map(|s| start + Duration::from_secs_f64(s.max(0.0)));
+    // Since when the port has been gone (with `reconnect`).
+    let mut lost_since: Option<Instant> = None;
     loop {
         if stop_requested() {
             stats.stopped_by = "signal".into();
@@ -110,32 +162,52 @@ pub fn capture(opts: &CaptureOptions) -> Result<CaptureStats, ReplayError> {
             stats.stopped_by = "duration".into();
             break;
         }
-        match port.read(&mut buf) {
-            Ok(0) => {
-                stats.stopped_by = "port closed".into();
-                break;
+        if lost_since.is_some() {
+            // Poll for it: a re-enumerated device reappears within a second
+            // or so; 50 ms keeps the gap short without spinning.
+            std::thread::sleep(Duration::from_millis(50));
+            if let Ok(p) = open_port(opts) {
+                port = p;
+                if let Some(t) = lost_since.take() {
+                    stats.port_lost_s += t.elapsed().as_secs_f64();
+                }
+                stats.reconnects += 1;
+                if opts.live {
+                    eprintln!("capture: {} is back; going on", opts.port);
+                }
             }
-            Ok(n) => {
-                out.write_all(&buf[..n]).map_err(io)?;
-                stats.bytes += n as u64;
-                splitter.push(&buf[..n], |no, raw| {
-                    if let Some(item) = analyzer.line(no, raw) {
-                        match item {
-                            Item::Record(r) => {
-                                stats.records += 1;
-                                stats.dropped_counter = Some(r.record.dropped);
-                            }
-                            Item::Header { .. } => stats.headers += 1,
-                            Item::Event { .. } => {}
-                        }
+        } else {
+            match port.read(&mut buf) {
+                Ok(0) => {
+                    lost_since = port_lost(opts, &mut stats, "port closed".into());
+                    if lost_since.is_none() {
+                        break;
                     }
-                });
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::TimedOut || e.kind() == std::io::ErrorKind::Interrupted || e.kind() == std::io::ErrorKind::WouldBlock => {}
-            Err(e) => {
-                // A pty whose other side closed, a USB adapter pulled: EIO.
-                stats.stopped_by = format!("port closed ({e})");
-                break;
+                }
+                Ok(n) => {
+                    out.write_all(&buf[..n]).map_err(io)?;
+                    stats.bytes += n as u64;
+                    splitter.push(&buf[..n], |no, raw| {
+                        if let Some(item) = analyzer.line(no, raw) {
+                            match item {
+                                Item::Record(r) => {
+                                    stats.records += 1;
+                                    stats.dropped_counter = Some(r.record.dropped);
+                                }
+                                Item::Header { .. } => stats.headers += 1,
+                                Item::Event { .. } => {}
+                            }
+                        }
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut || e.kind() == std::io::ErrorKind::Interrupted || e.kind() == std::io::ErrorKind::WouldBlock => {}
+                Err(e) => {
+                    // A pty whose other side closed, a USB adapter pulled: EIO.
+                    lost_since = port_lost(opts, &mut stats, format!("port closed ({e})"));
+                    if lost_since.is_none() {
+                        break;
+                    }
+                }
             }
         }
         if last_sync.elapsed() >= Duration::from_millis(500) {

@@ -91,3 +91,33 @@ fn capture_from_a_missing_port_is_bad_input() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn capture_never_overwrites_a_file_it_did_not_make() {
+    let Some((_master, slave)) = open_pty() else {
+        eprintln!("SKIPPED capture_never_overwrites_a_file: openpty is not available here");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("replay-capture-keep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("yesterday.log");
+    std::fs::write(&out, b"the only copy of yesterday's run\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_replay"))
+        .args(["capture", "--port", &slave, "--duration", "0.2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("yesterday.log") && stderr.contains("--append"), "{stderr}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"the only copy of yesterday's run\n");
+    // With --append it goes on at the end of the file.
+    let o = Command::new(env!("CARGO_BIN_EXE_replay"))
+        .args(["capture", "--port", &slave, "--duration", "0.2", "--append", "-q", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(&out).unwrap(), b"the only copy of yesterday's run\n");
+    let _ = std::fs::remove_dir_all(&dir);
+}

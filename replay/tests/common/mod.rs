@@ -6,8 +6,16 @@ use std::os::fd::FromRawFd;
 use serde_json::{Value, json};
 use test_support::golden;
 
-/// (master fd, slave path).
-pub fn open_pty() -> Option<(std::fs::File, String)> {
+/// A raw pty pair; dropping it closes both ends (the port vanishes).
+pub struct Pty {
+    pub master: std::fs::File,
+    pub slave: std::os::fd::OwnedFd,
+    pub path: std::path::PathBuf,
+}
+
+/// A pty pair in raw mode, both ends close-on-exec (a capture the test
+/// starts must not inherit the master: it would keep the port alive).
+pub fn open_pty_pair() -> Option<Pty> {
     let mut master: libc::c_int = -1;
     let mut slave: libc::c_int = -1;
     // SAFETY: openpty writes two descriptors into the given ints; the name,
@@ -15,6 +23,11 @@ pub fn open_pty() -> Option<(std::fs::File, String)> {
     let rc = unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), std::ptr::null()) };
     if rc != 0 {
         return None;
+    }
+    // SAFETY: fcntl on two valid descriptors.
+    unsafe {
+        libc::fcntl(master, libc::F_SETFD, libc::FD_CLOEXEC);
+        libc::fcntl(slave, libc::F_SETFD, libc::FD_CLOEXEC);
     }
     let mut name = [0 as libc::c_char; 128];
     // SAFETY: the buffer is 128 bytes and its length is passed.
@@ -24,9 +37,7 @@ pub fn open_pty() -> Option<(std::fs::File, String)> {
     }
     // SAFETY: ttyname_r wrote a NUL-terminated string into name.
     let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }.to_string_lossy().into_owned();
-    // Keep the slave open in this process too, so the master never sees a
-    // hang-up between the capture's open and close; the raw mode keeps the
-    // line discipline from rewriting the bytes.
+    // The raw mode keeps the line discipline from rewriting the bytes.
     // SAFETY: slave is a valid descriptor from openpty.
     unsafe {
         let mut t: libc::termios = std::mem::zeroed();
@@ -34,8 +45,21 @@ pub fn open_pty() -> Option<(std::fs::File, String)> {
         libc::cfmakeraw(&mut t);
         libc::tcsetattr(slave, libc::TCSANOW, &t);
     }
-    // SAFETY: master is a valid descriptor we now own.
-    Some((unsafe { std::fs::File::from_raw_fd(master) }, path))
+    // SAFETY: both descriptors are ours from here on.
+    Some(Pty {
+        master: unsafe { std::fs::File::from_raw_fd(master) },
+        slave: unsafe { std::os::fd::OwnedFd::from_raw_fd(slave) },
+        path: path.into(),
+    })
+}
+
+/// (master fd, slave path). The slave stays open in this process for the
+/// test's life, so the master never sees a hang-up between the capture's
+/// open and close.
+pub fn open_pty() -> Option<(std::fs::File, String)> {
+    let p = open_pty_pair()?;
+    std::mem::forget(p.slave);
+    Some((p.master, p.path.to_string_lossy().into_owned()))
 }
 
 /// Waits until `path` exists (the capture created its output, so its port

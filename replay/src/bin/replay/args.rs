@@ -66,6 +66,13 @@ pub enum Cmd {
         /// No live statistics.
         #[arg(short, long)]
         quiet: bool,
+        /// Add to FILE when it exists (a capture never overwrites one).
+        #[arg(long)]
+        append: bool,
+        /// When the port closes or vanishes, wait for it to come back and
+        /// go on into the same file (default: stop).
+        #[arg(long)]
+        reconnect: bool,
     },
 }
 

@@ -5,7 +5,8 @@
 //!   the metrics; `--json`, `--csv`, `--rrd` outputs; `--max-rmse-x` and
 //!   `--max-rmse-theta` gate it (exit 1).
 //! - `replay check FILE`: stream a firmware log and report its damage.
-//! - `replay capture --port DEV --baud B --out FILE`: record a serial port.
+//! - `replay capture --port DEV --baud B --out FILE [--append] [--reconnect]`:
+//!   record a serial port.
 //!
 //! Exit codes: 0 fine, 1 a threshold exceeded, 2 bad input, 3 the run
 //! itself failed (the twin diverged, an output could not be written).
@@ -15,7 +16,7 @@ mod identify_cmd;
 mod pieces_cmd;
 mod run_cmd;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -31,7 +32,10 @@ fn main() -> ExitCode {
         Cmd::Run(a) => run_cmd::run(a),
         Cmd::Identify(a) => identify_cmd::run(a),
         Cmd::Check { file, first_lines, json } => check(&file, first_lines, json.as_deref()),
-        Cmd::Capture { port, baud, out, duration, quiet } => capture(port, baud, out, duration, quiet),
+        Cmd::Capture { port, baud, out, duration, quiet, append, reconnect } => {
+            let opts = replay::serial::CaptureOptions { port, baud, out, duration_s: duration, live: !quiet, append, reconnect };
+            capture(&opts)
+        }
     };
     match result {
         Ok(code) => code,
@@ -77,12 +81,11 @@ pub(crate) fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), Repla
     std::fs::write(path, text + "\n").map_err(|e| ReplayError::io(path, e))
 }
 
-fn capture(port: String, baud: u32, out: PathBuf, duration: Option<f64>, quiet: bool) -> Result<ExitCode, ReplayError> {
+fn capture(opts: &replay::serial::CaptureOptions) -> Result<ExitCode, ReplayError> {
     replay::serial::install_stop_handler()?;
-    let opts = replay::serial::CaptureOptions { port, baud, out: out.clone(), duration_s: duration, live: !quiet };
-    let s = replay::serial::capture(&opts)?;
+    let s = replay::serial::capture(opts)?;
     eprintln!("{}", s.line(if s.seconds > 0.0 { s.records as f64 / s.seconds } else { 0.0 }));
-    eprintln!("capture: stopped by {}; {} written", s.stopped_by, out.display());
+    eprintln!("capture: stopped by {}; {} written", s.stopped_by, opts.out.display());
     Ok(ExitCode::SUCCESS)
 }
 
