@@ -93,6 +93,7 @@ pub fn parse_urdf(file: &Path, text: &str) -> Result<Mechanics, ModelError> {
     let facts = xml::scan(file, text)?;
     let robot = urdf_rs::read_from_string(text)
         .map_err(|e| ModelError::UrdfSyntax { file: file.to_path_buf(), pos: None, message: e.to_string() })?;
+    xml::check_names(file, &robot, &facts)?;
     let tree = tree::Tree::of(file, &robot, &facts)?;
     let cart = joints::cart_joint(file, &tree, &facts)?;
     let hinge = joints::hinge(file, &tree, &facts)?;

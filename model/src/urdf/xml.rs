@@ -155,3 +155,20 @@ pub(super) fn scan(file: &Path, text: &str) -> Result<XmlFacts, ModelError> {
     Ok(XmlFacts { links, joints })
 }
 
+
+/// Every link and joint urdf-rs read is one the scan found under the same
+/// name. The two can differ where XML rewrites an attribute (a line break or
+/// tab in a name becomes a space for the scan, not for urdf-rs); the facts
+/// are then not the element's, so such a name is refused. Found by fuzzing
+/// (docs/fuzzing.md): it used to panic at the first lookup.
+pub(super) fn check_names(file: &Path, robot: &urdf_rs::Robot, facts: &XmlFacts) -> Result<(), ModelError> {
+    let links = robot.links.iter().map(|l| ("link", l.name.as_str(), facts.links.contains_key(l.name.as_str())));
+    let joints = robot.joints.iter().map(|j| ("joint", j.name.as_str(), facts.joints.contains_key(j.name.as_str())));
+    for (kind, name, found) in links.chain(joints) {
+        if !found {
+            return Err(err(file, None, format!("{kind} '{}'", name.escape_debug()),
+                "the name reads differently to the URDF parser and to the XML scan (a line break, tab or character reference in it): expected a plain name"));
+        }
+    }
+    Ok(())
+}
