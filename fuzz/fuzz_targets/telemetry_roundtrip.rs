@@ -11,7 +11,7 @@ use controllers::telemetry::{
 use controllers::{Event, KillReason, Mode};
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;
-use serial_log::stream::{Item, LineSplitter, LogAnalyzer, RawLine};
+use serial_log::stream::{Item, read_log};
 use serial_log::{Line, parse_line};
 
 const REASONS: [KillReason; 3] = [KillReason::LimitSwitch, KillReason::TrackEnd, KillReason::Angle];
@@ -118,16 +118,13 @@ fn run(u: &mut Unstructured) -> Result<()> {
         }
     }
     // The reader hands out every record, whatever its damage counts say.
-    let mut analyzer = LogAnalyzer::new(4);
     let mut got = Vec::new();
-    let mut splitter = LineSplitter::new();
-    let mut on_line = |no: u64, raw: RawLine<'_>| {
-        if let Some(Item::Record(item)) = analyzer.line(no, raw) {
-            got.push(item.record);
+    read_log(stream.as_slice(), 4, |item| {
+        if let Item::Record(r) = item {
+            got.push(r.record);
         }
-    };
-    splitter.push(&stream, &mut on_line);
-    splitter.finish(&mut on_line);
+    })
+    .expect("reading from memory cannot fail");
     assert_eq!(got, sent, "the stream reader lost or changed records");
     Ok(())
 }

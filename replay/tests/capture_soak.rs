@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use controllers::Mode;
 use controllers::telemetry::{Header, Record, encode_header, encode_record};
-use replay::stream::{Item, LineSplitter, LogAnalyzer, RawLine};
+use replay::stream::{Item, LogAnalyzer, read_log};
 
 const RATE_HZ: u64 = 500;
 /// One fault every this many records (10 s of data).
@@ -137,17 +137,13 @@ fn record_line(seq: u32, i: u64) -> Vec<u8> {
 
 /// (segment, seq) of every good record in a captured file.
 fn captured(file: &Path) -> (Vec<(usize, u64)>, LogAnalyzer) {
-    let bytes = std::fs::read(file).unwrap();
-    let mut analyzer = LogAnalyzer::new(8);
     let mut got = Vec::new();
-    let mut splitter = LineSplitter::new();
-    let mut on_line = |no: u64, raw: RawLine<'_>| {
-        if let Some(Item::Record(r)) = analyzer.line(no, raw) {
+    let analyzer = read_log(File::open(file).unwrap(), 8, |item| {
+        if let Item::Record(r) = item {
             got.push((r.segment, u64::from(r.record.seq)));
         }
-    };
-    splitter.push(&bytes, &mut on_line);
-    splitter.finish(&mut on_line);
+    })
+    .unwrap();
     (got, analyzer)
 }
 
