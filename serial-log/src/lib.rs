@@ -10,6 +10,7 @@
 //! and the twin's processor-in-the-loop board (the firmware's UART in
 //! simavr, parsed as it is sent).
 
+pub mod items;
 pub mod line;
 pub mod stream;
 
