@@ -4,7 +4,7 @@
 //! a constant-duty step it is the closed form
 //! x(t) = a·V·(t − (1 − e^(−b·t))/b) from the step's start.
 
-use crate::schedule::{Piece, walk};
+use crate::schedule::{Piece, Walker};
 
 /// a, m/s per V (../shared/rig/seed-rig.md).
 pub const FIT_A_M_S_PER_V: f64 = 0.196987;
@@ -45,17 +45,39 @@ impl FirstOrderFit {
     /// duty held from each sample to the next, delayed by `latency_s`; from
     /// rest.
     pub fn predict(&self, t_s: &[f64], duty: &[i16], latency_s: f64) -> Vec<f64> {
-        let (a, b) = (self.a_m_s_per_v, self.b_per_s);
-        let mut out = vec![0.0; t_s.len()];
-        let (mut x, mut v) = (0.0f64, 0.0f64);
-        walk(t_s, duty, latency_s, |p| match p {
+        let mut tracker = FitTracker::new(*self, latency_s);
+        t_s.iter().zip(duty).map(|(t, d)| tracker.sample(*t, *d)).collect()
+    }
+}
+
+/// [`FirstOrderFit::predict`] one sample at a time.
+#[derive(Debug, Clone)]
+pub struct FitTracker {
+    fit: FirstOrderFit,
+    walker: Walker,
+    x_m: f64,
+    v_m_s: f64,
+}
+
+impl FitTracker {
+    /// From rest at x = 0.
+    pub fn new(fit: FirstOrderFit, latency_s: f64) -> FitTracker {
+        FitTracker { fit, walker: Walker::new(latency_s, 0), x_m: 0.0, v_m_s: 0.0 }
+    }
+
+    /// The fit's position at the next sample `t_s`, whose command is `duty`.
+    pub fn sample(&mut self, t_s: f64, duty: i16) -> f64 {
+        let (fit, x, v) = (self.fit, &mut self.x_m, &mut self.v_m_s);
+        let (a, b) = (fit.a_m_s_per_v, fit.b_per_s);
+        let mut at_sample = 0.0;
+        self.walker.sample(t_s, duty, |p| match p {
             Piece::Hold { h_s, duty } => {
-                let vt = a * self.volts(duty);
-                x += vt * h_s + (v - vt) * (-(-b * h_s).exp_m1()) / b;
-                v = vt + (v - vt) * (-b * h_s).exp();
+                let vt = a * fit.volts(duty);
+                *x += vt * h_s + (*v - vt) * (-(-b * h_s).exp_m1()) / b;
+                *v = vt + (*v - vt) * (-b * h_s).exp();
             }
-            Piece::Sample { index } => out[index] = x,
+            Piece::Sample { .. } => at_sample = *x,
         });
-        out
+        at_sample
     }
 }
