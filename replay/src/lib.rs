@@ -20,22 +20,26 @@
 pub mod baseline;
 pub mod capture;
 pub mod csvlog;
+pub mod engine;
 pub mod error;
 pub mod fit;
 pub mod fwlog;
 pub mod identify;
+pub mod logfile;
 pub mod metrics;
 pub mod output;
 pub mod pieces;
 pub mod plot;
 pub mod piecewise;
 pub mod predict;
+pub mod rows;
 pub mod run;
+pub mod scan;
 pub mod schedule;
 pub mod serial;
 pub mod trace;
 
 pub use error::ReplayError;
-pub use serial_log::{line, stream};
+pub use serial_log::{items, line, stream};
 pub use controllers::telemetry::{EventLine, Record};
 pub use serial_log::line::{HeaderLine, Line, LineError, MAX_LINE_LEN, parse_line};

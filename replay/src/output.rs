@@ -1,6 +1,5 @@
 //! The replay's outputs: JSON summary, CSV traces, Rerun recording.
 
-use std::io::Write;
 use std::path::Path;
 
 use rerun::blueprint::{Blueprint, TextLogView, TimeSeriesView, Vertical};
@@ -8,25 +7,25 @@ use rerun::TimeColumn;
 use serde_json::{Value, json};
 
 use crate::error::ReplayError;
+use crate::rows::{Columns, CsvRows, RrdRows};
 use crate::run::Replay;
 use crate::stream::SegmentInfo;
-use crate::trace::Trace;
+use crate::trace::{LogFacts, Trace};
 
-/// The timeline of the recording (as in the twin's recordings).
-pub const TIMELINE: &str = "sim_time";
+pub use crate::rows::TIMELINE;
 
 /// The JSON summary.
-pub fn json_summary(trace: &Trace, replay: &Replay, rig: &model::Rig, segments: &[SegmentInfo], thresholds: &Value, pass: bool, failures: &[String]) -> Value {
+pub fn json_summary(log: LogFacts<'_>, replay: &Replay, rig: &model::Rig, segments: &[SegmentInfo], thresholds: &Value, pass: bool, failures: &[String]) -> Value {
     json!({
-        "source": trace.source,
-        "format": trace.format,
+        "source": log.source,
+        "format": log.format,
         "mode": replay.mode,
         "rig": { "id": rig.id, "fingerprint": rig.fingerprint() },
-        "samples": replay.t_s.len(),
+        "samples": replay.samples,
         "first_sample": replay.first,
-        "duration_s": replay.t_s.last().copied().unwrap_or(0.0),
-        "lines": trace.lines,
-        "step_start_s": trace.step_start_s,
+        "duration_s": replay.duration_s,
+        "lines": log.lines,
+        "step_start_s": log.step_start_s,
         "latency_s": replay.latency_s,
         "initial_state": {
             "theta_rad": replay.initial.theta_rad, "theta_dot_rad_s": replay.initial.theta_dot_rad_s,
@@ -36,8 +35,8 @@ pub fn json_summary(trace: &Trace, replay: &Replay, rig: &model::Rig, segments: 
         "fit": replay.fit,
         "twin_beats_fit": replay.twin_beats_fit(),
         "controller_mismatches": replay.controller_mismatches,
-        "damage": trace.damage,
-        "damage_total": trace.damage.total_damage(),
+        "damage": log.damage,
+        "damage_total": log.damage.total_damage(),
         "segments": segments,
         "thresholds": thresholds,
         "pass": pass,
@@ -46,75 +45,26 @@ pub fn json_summary(trace: &Trace, replay: &Replay, rig: &model::Rig, segments: 
     })
 }
 
-/// `t,x_recorded,x_twin,x_fit[,theta_recorded,theta_twin],duty_recorded,duty_twin`.
+fn kept(r: &Replay) -> Result<&Columns, ReplayError> {
+    r.traces.as_ref().ok_or_else(|| ReplayError::Input("the replay streamed its rows: its CSV and recording were written as it ran".into()))
+}
+
+/// The compared traces as CSV ([`CsvRows`]).
 pub fn write_csv(path: &Path, r: &Replay) -> Result<(), ReplayError> {
-    let f = std::fs::File::create(path).map_err(|e| ReplayError::io(path, e))?;
-    let mut w = std::io::BufWriter::new(f);
-    let has_theta = r.theta_recorded.is_some() && r.theta_twin.is_some();
-    let io = |e: std::io::Error| ReplayError::io(path, e);
-    write!(w, "t,x_recorded,x_twin,x_fit").map_err(io)?;
-    if has_theta {
-        write!(w, ",theta_recorded,theta_twin").map_err(io)?;
-    }
-    writeln!(w, ",duty_recorded,duty_twin").map_err(io)?;
-    for i in 0..r.t_s.len() {
-        write!(w, "{},{},{},{}", r.t_s[i], r.x_recorded[i], r.x_twin[i], r.x_fit[i]).map_err(io)?;
-        if let (Some(a), Some(b)) = (&r.theta_recorded, &r.theta_twin) {
-            write!(w, ",{},{}", a[i], b[i]).map_err(io)?;
-        }
-        writeln!(w, ",{},{}", r.duty_recorded[i], r.duty_twin[i]).map_err(io)?;
-    }
-    w.flush().map_err(io)
+    let c = kept(r)?;
+    let mut rows = CsvRows::create(path, c.theta_recorded.is_some() && c.theta_twin.is_some())?;
+    c.feed(&mut rows, &r.notes)
+}
+
+/// The compared traces as a Rerun recording ([`RrdRows`]).
+pub fn write_rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), ReplayError> {
+    let c = kept(r)?;
+    let mut rows = RrdRows::create(path, &trace.source)?;
+    c.feed(&mut rows, &r.notes)
 }
 
 fn err(e: impl std::fmt::Display) -> String {
     format!("recording: {e}")
-}
-
-/// A Rerun recording with the recorded, twin and fit traces overlaid:
-/// `replay/x/{recorded,twin,fit}`, `replay/theta/{recorded,twin}`,
-/// `replay/duty/{recorded,twin}`, `replay/error/{x_twin,x_fit}` and the
-/// notes under `replay/notes`.
-pub fn write_rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), ReplayError> {
-    rrd(path, trace, r).map_err(|e| ReplayError::io(path, e))
-}
-
-fn rrd(path: &Path, trace: &Trace, r: &Replay) -> Result<(), String> {
-    let rec = rerun::RecordingStreamBuilder::new("cartpole-replay")
-        .recording_name(format!("replay {}", trace.source))
-        .save(path)
-        .map_err(|e| format!("cannot write the recording: {e}"))?;
-    let blueprint = Blueprint::new(Vertical::new([
-        TimeSeriesView::new("cart position x [m]").with_origin("/replay/x").into(),
-        TimeSeriesView::new("pendulum angle θ [rad]").with_origin("/replay/theta").into(),
-        TimeSeriesView::new("duty [counts]").with_origin("/replay/duty").into(),
-        TimeSeriesView::new("x error [m]").with_origin("/replay/error").into(),
-        TextLogView::new("notes").with_origin("/replay/notes").into(),
-    ]));
-    blueprint.send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(err)?;
-    let time = || TimeColumn::new_duration_secs(TIMELINE, r.t_s.iter().copied());
-    let send = |entity: &str, values: Vec<f64>| -> Result<(), String> {
-        rec.send_columns(entity, [time()], rerun::Scalars::new(values).columns_of_unit_batches().map_err(err)?).map_err(err)
-    };
-    send("replay/x/recorded", r.x_recorded.clone())?;
-    send("replay/x/twin", r.x_twin.clone())?;
-    send("replay/x/fit", r.x_fit.clone())?;
-    send("replay/error/x_twin", r.x_twin.iter().zip(&r.x_recorded).map(|(p, q)| p - q).collect())?;
-    send("replay/error/x_fit", r.x_fit.iter().zip(&r.x_recorded).map(|(p, q)| p - q).collect())?;
-    if let (Some(a), Some(b)) = (&r.theta_recorded, &r.theta_twin) {
-        send("replay/theta/recorded", a.clone())?;
-        send("replay/theta/twin", b.clone())?;
-    }
-    send("replay/duty/recorded", r.duty_recorded.iter().map(|d| *d as f64).collect())?;
-    send("replay/duty/twin", r.duty_twin.iter().map(|d| *d as f64).collect())?;
-    for (name, color) in [("replay/x/recorded", [30, 30, 30]), ("replay/x/twin", [220, 90, 20]), ("replay/x/fit", [40, 110, 220])] {
-        rec.log_static(name, &rerun::SeriesLines::new().with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])).map_err(err)?;
-    }
-    for note in &r.notes {
-        rec.log_static("replay/notes", &rerun::TextLog::new(note.as_str())).map_err(err)?;
-    }
-    rec.flush_blocking().map_err(err)?;
-    Ok(())
 }
 
 /// A Rerun recording of a piecewise replay: the log, the twin's and the

@@ -193,7 +193,7 @@ pub fn replay_pieces(trace: &Trace, rig: &Rig, cut: Cut, builder: Option<&Builde
     let x_base = match trace.x_start_m {
         Some(x0) => x0,
         None => {
-            let (x0, warn) = initial_x_for(trace, rig, None);
+            let (x0, warn) = initial_x_for(trace.x_range(), rig, None);
             notes.extend(warn);
             notes.push(format!("the log's positions are relative: the twin's track is centred on the recorded excursion (x0 = {x0:+.4} m)"));
             x0

@@ -1,16 +1,16 @@
-//! The twin's prediction of a recording, run on the twin's own loop
-//! (`twin::sim::Sim`, the same loop every scenario runs): open-loop with
-//! the recording as the board (`twin::board::LogBoard`: its duties at its
-//! sample times plus the latency), closed-loop with the shared controller
-//! taken over from the recording as a software-in-the-loop board that
-//! samples at the recorded instants with the recorded clock. At every
-//! recorded sample the twin's encoders are read, as the rig's were.
+//! The twin of a recording: the scenario it runs in (`twin::sim::Sim`, the
+//! same loop every scenario runs: the rig's `[measured]` plant from the
+//! replay's start), the encoder scale its readings are compared in, and
+//! the open-loop prediction of one piece cut from a log
+//! ([`open_loop_from`], for piecewise replays). A whole-log replay, open-
+//! or closed-loop, runs through [`crate::engine`]. At every recorded
+//! sample the twin's encoders are read, as the rig's were.
 
 use std::path::Path;
 
-use controllers::{Controller, Mode, StateEstimate};
+use controllers::StateEstimate;
 use model::{Rig, State};
-use twin::board::{ControlReport, LogBoard, SilBoard, TickSchedule};
+use twin::board::{ControlReport, LogBoard};
 use twin::scenario::{ControllerKind, ControllerSpec, Engine, Initial, PlantSpec, Scenario};
 use twin::sim::{Observer, Sample, Sim, SimSetup};
 use twin::time::to_ns;
@@ -31,8 +31,6 @@ pub struct Prediction {
     /// The duty the twin applied from each sample (closed-loop: the twin's
     /// controller; open-loop: the recorded one).
     pub duty: Vec<i16>,
-    /// The twin controller's mode per sample (closed-loop).
-    pub modes: Vec<Mode>,
 }
 
 /// What the twin is: the rig (its `[measured]` plant), where it starts,
@@ -51,7 +49,7 @@ pub struct ReplayTwin<'a> {
 impl ReplayTwin<'_> {
     /// The run's setup: the twin's default plant (rapier, friction, the
     /// rig's motor and encoders) from `initial`, until just after `last_s`.
-    fn setup(&self, last_s: f64) -> Result<SimSetup, ReplayError> {
+    pub(crate) fn setup(&self, last_s: f64) -> Result<SimSetup, ReplayError> {
         let s = &self.initial;
         let scenario = Scenario {
             name: format!("replay of {}", self.source),
@@ -88,14 +86,14 @@ impl Observer for Reports {
 }
 
 /// Encoder counts → positions from the first sample.
-struct Scale {
-    m_per_count: f64,
-    rad_per_count: f64,
+pub(crate) struct Scale {
+    pub(crate) m_per_count: f64,
+    pub(crate) rad_per_count: f64,
     theta0: f64,
 }
 
 impl Scale {
-    fn of(rig: &Rig, theta0: f64) -> Scale {
+    pub(crate) fn of(rig: &Rig, theta0: f64) -> Scale {
         let h = rig.hardware.as_ref();
         let tau = std::f64::consts::TAU;
         let sign = |up: bool| if up { 1.0 } else { -1.0 };
@@ -106,19 +104,20 @@ impl Scale {
         }
     }
 
+    /// (x, θ) the twin's encoders read at a report, counts from `base`.
+    pub(crate) fn position(&self, r: &ControlReport, base: (i32, i32)) -> (f64, f64) {
+        let c = r.readings.unwrap_or_default();
+        (c.cart_counts.wrapping_sub(base.0) as f64 * self.m_per_count, self.theta0 + c.pendulum_counts.wrapping_sub(base.1) as f64 * self.rad_per_count)
+    }
+
     /// The prediction from the reports, counts taken from `base` (the
     /// counts at the first sample).
-    fn prediction(&self, reports: &[ControlReport], n: usize, base: (i32, i32), modes: bool) -> Prediction {
-        let mut p = Prediction { x_m: vec![0.0; n], theta_rad: vec![0.0; n], states: vec![State::default(); n], duty: vec![0; n], modes: Vec::new() };
+    fn prediction(&self, reports: &[ControlReport], n: usize, base: (i32, i32)) -> Prediction {
+        let mut p = Prediction { x_m: vec![0.0; n], theta_rad: vec![0.0; n], states: vec![State::default(); n], duty: vec![0; n] };
         for (i, r) in reports.iter().take(n).enumerate() {
-            let c = r.readings.unwrap_or_default();
-            p.x_m[i] = c.cart_counts.wrapping_sub(base.0) as f64 * self.m_per_count;
-            p.theta_rad[i] = self.theta0 + c.pendulum_counts.wrapping_sub(base.1) as f64 * self.rad_per_count;
+            (p.x_m[i], p.theta_rad[i]) = self.position(r, base);
             p.states[i] = r.state.unwrap_or_default();
             p.duty[i] = r.duty;
-            if modes {
-                p.modes.push(r.mode.unwrap_or(Mode::Running));
-            }
         }
         p
     }
@@ -132,13 +131,8 @@ fn check_complete(reports: &[ControlReport], n: usize) -> Result<(), ReplayError
 }
 
 /// Open-loop: the recorded duties, `latency_s` after their samples, from
-/// `twin.initial`; `t_s` from the first sample.
-pub fn open_loop(twin: &ReplayTwin, t_s: &[f64], duty: &[i16], latency_s: f64) -> Result<Prediction, ReplayError> {
-    open_loop_from(twin, t_s, duty, latency_s, None)
-}
-
-/// [`open_loop`] with `duty_before` acting until the first sample's duty
-/// does (a piece cut from the middle of a log).
+/// `twin.initial`, with `duty_before` acting until the first sample's duty
+/// does (a piece cut from the middle of a log); `t_s` from the first sample.
 pub fn open_loop_from(twin: &ReplayTwin, t_s: &[f64], duty: &[i16], latency_s: f64, duty_before: Option<i16>) -> Result<Prediction, ReplayError> {
     let n = t_s.len().min(duty.len());
     let t0 = t_s.first().copied().unwrap_or(0.0);
@@ -151,26 +145,7 @@ pub fn open_loop_from(twin: &ReplayTwin, t_s: &[f64], duty: &[i16], latency_s: f
     let mut reports = Reports(Vec::with_capacity(n));
     Sim::with_board(&setup, Box::new(board))?.run(&mut [&mut reports])?;
     check_complete(&reports.0, n)?;
-    Ok(Scale::of(&setup.rig, twin.initial.theta_rad).prediction(&reports.0, n, (0, 0), false))
-}
-
-/// Closed-loop from a recorded sample on: the twin's encoders feed a copy of
-/// the controller as it was at that sample (`controller`), whose duty
-/// drives the twin `latency_s` later. `t_s` are the sample times from that
-/// sample, `now_us` the recorded micros() per sample (the controller's
-/// clock); `counts_at_start` the recorded counts at the first sample, so
-/// the twin's counts continue the recording's.
-pub fn closed_loop(twin: &ReplayTwin, controller: Controller, t_s: &[f64], now_us: &[u32], counts_at_start: (i32, i32), latency_s: f64) -> Result<Prediction, ReplayError> {
-    let n = t_s.len().min(now_us.len());
-    let schedule = TickSchedule::At(t_s.iter().zip(now_us).map(|(t, us)| (to_ns(*t), *us)).collect());
-    let setup = twin.setup(t_s.last().copied().unwrap_or(0.0))?;
-    // The twin's encoders read 0 at its start; the recording's counters
-    // had `counts_at_start` there.
-    let board = SilBoard::new(controller, schedule, to_ns(latency_s.max(0.0))).with_count_offset(counts_at_start);
-    let mut reports = Reports(Vec::with_capacity(n));
-    Sim::with_board(&setup, Box::new(board))?.run(&mut [&mut reports])?;
-    check_complete(&reports.0, n)?;
-    Ok(Scale::of(&setup.rig, twin.initial.theta_rad).prediction(&reports.0, n, counts_at_start, true))
+    Ok(Scale::of(&setup.rig, twin.initial.theta_rad).prediction(&reports.0, n, (0, 0)))
 }
 
 /// The controller's estimate as a plant state.

@@ -1,17 +1,18 @@
 //! A trace replayed against the twin and the first-order fit, with metrics.
 
-use controllers::design::{EstimatorChoice, GainsChoice, controller_config, resolve_gains};
-use controllers::firmware::GainsHash;
-use controllers::{BoardInputs, Controller, Mode};
+use controllers::Mode;
 use model::{Rig, State};
-use twin::TwinError;
 use twin::scenario::Engine;
+use twin::time::to_ns;
 use serde::Serialize;
 
+use crate::engine::{Drive, Plan, RecordedSample, Scores, Tick};
 use crate::error::ReplayError;
 use crate::fit::FirstOrderFit;
-use crate::predict::{Prediction, ReplayTwin, closed_loop, open_loop, state_of};
-use crate::metrics::{ChannelMetrics, compare};
+use crate::metrics::ChannelMetrics;
+use crate::predict::{ReplayTwin, Scale, state_of};
+use crate::rows::{Columns, RowSink};
+use crate::scan::Follow;
 use crate::trace::Trace;
 
 /// Open- or closed-loop.
@@ -57,8 +58,13 @@ pub const DETACHED_PENDULUM_KG: f64 = 1e-5;
 
 /// Whether the recording had its pendulum on the cart.
 pub fn detached(trace: &Trace, choice: PendulumChoice) -> bool {
+    detached_without_angle(choice, trace.theta_rad.is_none())
+}
+
+/// [`detached`] for a log with (`no_angle` false) or without an angle.
+pub fn detached_without_angle(choice: PendulumChoice, no_angle: bool) -> bool {
     match choice {
-        PendulumChoice::Auto => trace.theta_rad.is_none(),
+        PendulumChoice::Auto => no_angle,
         PendulumChoice::Attached => false,
         PendulumChoice::Detached => true,
     }
@@ -95,26 +101,21 @@ pub struct PredictorReport {
 }
 
 impl PredictorReport {
-    fn new(x: ChannelMetrics, theta: Option<ChannelMetrics>, duty: Option<ChannelMetrics>) -> PredictorReport {
+    pub(crate) fn new(x: ChannelMetrics, theta: Option<ChannelMetrics>, duty: Option<ChannelMetrics>) -> PredictorReport {
         PredictorReport { rmse_x: x.rmse, max_err_x: x.max_err, rmse_theta: theta.map(|t| t.rmse), x, theta, duty }
     }
 }
 
-/// A replay's outcome: the compared traces and the metrics.
+/// A replay's outcome: the metrics, and the compared traces when they were
+/// kept (a whole-trace replay; a streamed one hands its rows to sinks).
 #[derive(Debug, Clone)]
 pub struct Replay {
     pub mode: LoopMode,
-    /// Sample range of the trace that was compared.
+    /// The first compared sample of the trace (of the segment).
     pub first: usize,
-    /// Times of the compared samples from the first compared one, s.
-    pub t_s: Vec<f64>,
-    pub x_recorded: Vec<f64>,
-    pub x_twin: Vec<f64>,
-    pub x_fit: Vec<f64>,
-    pub theta_recorded: Option<Vec<f64>>,
-    pub theta_twin: Option<Vec<f64>>,
-    pub duty_recorded: Vec<i16>,
-    pub duty_twin: Vec<i16>,
+    pub samples: usize,
+    /// From the first compared sample to the last, s.
+    pub duration_s: f64,
     pub initial: State,
     pub latency_s: f64,
     pub twin: PredictorReport,
@@ -123,6 +124,7 @@ pub struct Replay {
     /// Closed-loop: records where the reconstructed controller, fed the
     /// recorded inputs, gave another duty than the recorded one.
     pub controller_mismatches: Option<u64>,
+    pub traces: Option<Columns>,
 }
 
 impl Replay {
@@ -131,13 +133,13 @@ impl Replay {
     }
 }
 
-/// The twin's start for an open-loop replay: the recorded excursion centred
-/// on the track unless given.
-pub fn initial_x_for(trace: &Trace, rig: &Rig, given: Option<f64>) -> (f64, Option<String>) {
+/// The twin's start for an open-loop replay: the recorded excursion
+/// (`x_range_m`, from the first sample) centred on the track unless given.
+pub fn initial_x_for(x_range_m: (f64, f64), rig: &Rig, given: Option<f64>) -> (f64, Option<String>) {
     if let Some(x) = given {
         return (x, None);
     }
-    let (lo, hi) = trace.x_range();
+    let (lo, hi) = x_range_m;
     let x0 = -(lo + hi) / 2.0;
     let half = rig.mechanics.travel_half_m;
     let note = if hi - lo > 2.0 * half {
@@ -148,167 +150,152 @@ pub fn initial_x_for(trace: &Trace, rig: &Rig, given: Option<f64>) -> (f64, Opti
     (x0, note)
 }
 
-/// Replays `trace` against `rig`.
+/// Open- or closed-loop, from the options and whether the recording has
+/// RUNNING records (closed needs a firmware log).
+pub(crate) fn loop_mode(opts: &ReplayOptions, has_running: bool) -> LoopMode {
+    match opts.mode {
+        Some(m) => m,
+        None if has_running => LoopMode::ClosedLoop,
+        None => LoopMode::OpenLoop,
+    }
+}
+
+/// Replays `trace` against `rig`, keeping the compared traces.
 pub fn replay(trace: &Trace, rig: &Rig, opts: &ReplayOptions) -> Result<Replay, ReplayError> {
     let running_at = trace.modes.as_ref().and_then(|m| m.iter().position(|m| *m == Mode::Running));
-    let mode = match opts.mode {
-        Some(m) => m,
-        None if running_at.is_some() && trace.firmware.is_some() => LoopMode::ClosedLoop,
-        None => LoopMode::OpenLoop,
-    };
+    let mode = loop_mode(opts, running_at.is_some() && trace.firmware.is_some());
     let latency_s = opts.latency_s.unwrap_or(trace.latency_s);
-    // The twin's world is the rig as measured (the twin's loop applies
-    // [measured]); the controller (closed loop) is built from the profile as
-    // written, as the firmware was.
+    let mut columns = Columns::default();
     let mut replay = match mode {
-        LoopMode::OpenLoop => replay_open(trace, rig, opts, latency_s),
-        LoopMode::ClosedLoop => {
-            let Some(at) = running_at else {
-                return Err(ReplayError::Input(format!("{}: closed-loop replay needs a firmware log with RUNNING records; this one has none", trace.source)));
-            };
-            replay_closed(trace, rig, opts, latency_s, at)
-        }
+        LoopMode::OpenLoop => replay_open(trace, rig, opts, latency_s, &mut columns),
+        LoopMode::ClosedLoop => replay_closed(trace, rig, opts, latency_s, &mut columns),
     }?;
-    if let Some((source, values)) = rig.measured_values() {
-        let list: Vec<String> = values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-        replay.notes.push(format!("twin plant: the rig's [measured] values ({}; {source})", list.join(", ")));
-    }
+    measured_note(rig, &mut replay.notes);
+    replay.traces = Some(columns);
     Ok(replay)
 }
 
-fn metrics_for(opts: &ReplayOptions, t: &[f64], xr: &[f64], xp: &[f64], th: Option<(&[f64], &[f64])>, duty: Option<(&[i16], &[i16])>) -> PredictorReport {
-    let x = compare(t, xr, xp, opts.threshold_x_m);
-    let theta = th.map(|(r, p)| compare(t, r, p, opts.threshold_theta_rad));
-    let duty = duty.map(|(r, p)| {
-        let r: Vec<f64> = r.iter().map(|d| *d as f64).collect();
-        let p: Vec<f64> = p.iter().map(|d| *d as f64).collect();
-        compare(t, &r, &p, opts.threshold_duty)
-    });
-    PredictorReport::new(x, theta, duty)
+/// The note that the twin's plant is the rig's `[measured]` one.
+pub(crate) fn measured_note(rig: &Rig, notes: &mut Vec<String>) {
+    // The twin's world is the rig as measured (the twin's loop applies
+    // [measured]); the controller (closed loop) is built from the profile as
+    // written, as the firmware was.
+    if let Some((source, values)) = rig.measured_values() {
+        let list: Vec<String> = values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        notes.push(format!("twin plant: the rig's [measured] values ({}; {source})", list.join(", ")));
+    }
 }
 
-fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64) -> Result<Replay, ReplayError> {
-    let mut notes = trace.notes.clone();
-    let detached = detached(trace, opts.pendulum);
+/// An open-loop replay's start: where the twin's cart and pendulum begin,
+/// what it overrides, and the notes on those choices.
+pub(crate) struct OpenStart {
+    pub initial: State,
+    pub overrides: Vec<(String, f64)>,
+}
+
+pub(crate) fn open_start(rig: &Rig, opts: &ReplayOptions, x_range_m: (f64, f64), theta0: Option<f64>, detached: bool, notes: &mut Vec<String>) -> OpenStart {
     if detached {
         notes.push(format!("pendulum detached: replayed with its mass at {DETACHED_PENDULUM_KG} kg (--pendulum attached to keep it)"));
     }
-    let (x0, warn) = initial_x_for(trace, rig, opts.initial_x_m);
+    let (x0, warn) = initial_x_for(x_range_m, rig, opts.initial_x_m);
     notes.extend(warn);
     if opts.initial_x_m.is_none() {
         notes.push(format!("twin starts at x = {x0:+.4} m: the recorded excursion centred on the track (the log has no absolute x)"));
     }
-    let theta0 = trace.theta_rad.as_ref().map_or(std::f64::consts::PI, |th| th[0]);
-    if trace.theta_rad.is_none() && !detached {
+    if theta0.is_none() && !detached {
         notes.push("no pendulum angle in the log: the twin's pendulum hangs at rest (θ = π) at the start".into());
     }
-    let initial = State { theta_rad: theta0, theta_dot_rad_s: 0.0, x_m: x0, x_dot_m_s: 0.0 };
+    let initial = State { theta_rad: theta0.unwrap_or(std::f64::consts::PI), theta_dot_rad_s: 0.0, x_m: x0, x_dot_m_s: 0.0 };
     let overrides = if detached { vec![("pendulum_mass_kg".to_string(), DETACHED_PENDULUM_KG)] } else { Vec::new() };
-    let twin = ReplayTwin { rig, initial, overrides, source: &trace.source, engine: Engine::Rapier };
-    let pred: Prediction = open_loop(&twin, &trace.t_s, &trace.duty, latency_s)?;
-    let fit_x = opts.fit.predict(&trace.t_s, &trace.duty, latency_s);
-    let th = trace.theta_rad.as_ref().map(|r| (r.as_slice(), pred.theta_rad.as_slice()));
-    let twin = metrics_for(opts, &trace.t_s, &trace.x_m, &pred.x_m, th, None);
-    let fit = metrics_for(opts, &trace.t_s, &trace.x_m, &fit_x, None, None);
-    Ok(Replay {
-        mode: LoopMode::OpenLoop,
-        first: 0,
-        t_s: trace.t_s.clone(),
-        x_recorded: trace.x_m.clone(),
-        x_twin: pred.x_m,
-        x_fit: fit_x,
-        theta_recorded: trace.theta_rad.clone(),
-        theta_twin: trace.theta_rad.as_ref().map(|_| pred.theta_rad),
-        duty_recorded: trace.duty.clone(),
-        duty_twin: pred.duty,
-        initial,
-        latency_s,
-        twin,
-        fit,
-        notes,
-        controller_mismatches: None,
-    })
+    OpenStart { initial, overrides }
 }
 
-/// The controller the firmware ran: the rig's gains file (stamp checked
-/// as everywhere), the log's period.
-fn firmware_controller(trace: &Trace, rig: &Rig, notes: &mut Vec<String>) -> Result<Controller, ReplayError> {
-    let fw = trace.firmware.as_ref().ok_or_else(|| ReplayError::Input("closed-loop replay needs a firmware log".into()))?;
-    let g = resolve_gains(rig, &[GainsChoice::RigDefault]).map_err(|e| ReplayError::Input(format!("closed-loop replay needs the flashed gains: {e}")))?;
-    notes.extend(g.warning());
-    let period_s = fw.header.period_us as f64 * 1e-6;
-    let mut config = controller_config(rig, g.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
-    g.balance.apply(rig, period_s, &mut config).map_err(|e| ReplayError::Input(format!("{}: {e}", g.source)))?;
-    let hash = GainsHash::of(&config.gains.k);
-    if hash != fw.header.gains_hash {
-        notes.push(format!("the log's gains hash {} differs from {hash} of {}: the twin's controller is not the one flashed", fw.header.gains_hash, g.source));
-    }
-    Ok(if fw.header.start_mode == Mode::Running { Controller::new_running(config, 0, 0) } else { Controller::new(config) })
+/// A closed-loop replay's start from the followed controller.
+pub(crate) struct ClosedStart {
+    pub controller: controllers::Controller,
+    pub initial: State,
+    /// The first RUNNING record's index in the segment.
+    pub at: usize,
+    pub mismatches: u64,
 }
 
-fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, at: usize) -> Result<Replay, ReplayError> {
-    let mut notes = trace.notes.clone();
-    let fw = trace.firmware.as_ref().ok_or_else(|| ReplayError::Input("closed-loop replay needs a firmware log".into()))?;
-    let mut ctl = firmware_controller(trace, rig, &mut notes)?;
-    // Follow the recording with the controller on the recorded inputs up to
-    // the first RUNNING record: the zeros and the estimators as they were.
-    let mut mismatches = 0u64;
-    let mut snapshot = None;
-    let mut start_estimate = None;
-    let now_us: Vec<u32> = fw.records.iter().map(|r| r.t_us).collect();
-    for (i, r) in fw.records.iter().enumerate() {
-        let inputs = BoardInputs { cart_counts: r.cart_counts, pendulum_counts: r.pendulum_counts, limit_switch_pressed: r.limit_switch };
-        if i == at {
-            snapshot = Some(ctl);
-        }
-        let out = ctl.step(inputs, r.t_us);
-        if out.duty != r.duty || out.mode != r.mode {
-            mismatches += 1;
-        }
-        if i == at {
-            start_estimate = Some(out.estimate);
-        }
-    }
-    let (Some(controller), Some(est)) = (snapshot, start_estimate) else {
-        return Err(ReplayError::Input(format!("{}: no RUNNING record", trace.source)));
+pub(crate) fn closed_start(follow: &Follow, source: &str, notes: &mut Vec<String>) -> Result<ClosedStart, ReplayError> {
+    let Some((controller, estimate, at)) = follow.start else {
+        return Err(ReplayError::Input(format!("{source}: closed-loop replay needs a firmware log with RUNNING records; this one has none")));
     };
-    if mismatches > 0 {
-        notes.push(format!("the shared controller fed the recorded inputs disagrees with {mismatches} recorded duties or modes (gains, config or firmware differ)"));
+    if follow.mismatches > 0 {
+        notes.push(format!("the shared controller fed the recorded inputs disagrees with {} recorded duties or modes (gains, config or firmware differ)", follow.mismatches));
     }
-    let initial = state_of(&est);
-    let t: Vec<f64> = trace.t_s[at..].iter().map(|t| t - trace.t_s[at]).collect();
+    Ok(ClosedStart { controller, initial: state_of(&estimate), at, mismatches: follow.mismatches })
+}
+
+/// The plan's fixed part for a mode.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn plan<'a>(rig: &'a Rig, opts: &ReplayOptions, source: &'a str, initial: State, overrides: Vec<(String, f64)>, drive: Drive, latency_s: f64, samples: usize, last_s: f64, with_theta: bool) -> Plan<'a> {
+    let closed = matches!(drive, Drive::Closed { .. });
+    Plan {
+        twin: ReplayTwin { rig, initial, overrides, source, engine: Engine::Rapier },
+        drive,
+        latency_s,
+        samples,
+        last_s,
+        fit: opts.fit,
+        threshold_x_m: opts.threshold_x_m,
+        threshold_theta_rad: with_theta.then_some(opts.threshold_theta_rad),
+        threshold_duty: closed.then_some(opts.threshold_duty),
+    }
+}
+
+/// The outcome from a run's scores.
+pub(crate) fn outcome(mode: LoopMode, first: usize, samples: usize, duration_s: f64, initial: State, latency_s: f64, scores: Scores, notes: Vec<String>, mismatches: Option<u64>) -> Replay {
+    Replay { mode, first, samples, duration_s, initial, latency_s, twin: scores.twin, fit: scores.fit, notes, controller_mismatches: mismatches, traces: None }
+}
+
+fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, sink: &mut dyn RowSink) -> Result<Replay, ReplayError> {
+    let mut notes = trace.notes.clone();
+    let start = open_start(rig, opts, trace.x_range(), trace.theta_rad.as_ref().map(|th| th[0]), detached(trace, opts.pendulum), &mut notes);
+    let n = trace.len();
+    let t0 = trace.t_s.first().copied().unwrap_or(0.0);
+    let last_s = trace.t_s.last().map_or(0.0, |t| t - t0);
+    let ticks: Vec<Tick> = trace.t_s.iter().zip(&trace.duty).map(|(t, d)| (to_ns(t - t0), 0, *d)).collect();
+    let mut recorded = (0..n).map(|i| Ok(RecordedSample { t_s: trace.t_s[i], x_m: trace.x_m[i], theta_rad: trace.theta_rad.as_ref().map(|th| th[i]), duty: trace.duty[i], now_us: 0 }));
+    let p = plan(rig, opts, &trace.source, start.initial, start.overrides, Drive::Open, latency_s, n, last_s, trace.theta_rad.is_some());
+    let scores = crate::engine::run(&p, Box::new(ticks.into_iter()), &mut recorded, sink)?;
+    Ok(outcome(LoopMode::OpenLoop, 0, n, trace.duration_s(), start.initial, latency_s, scores, notes, None))
+}
+
+fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, sink: &mut dyn RowSink) -> Result<Replay, ReplayError> {
+    let mut notes = trace.notes.clone();
+    let fw = trace.firmware.as_ref().ok_or_else(|| ReplayError::Input(format!("{}: closed-loop replay needs a firmware log with RUNNING records; this one has none", trace.source)))?;
+    let gains = crate::scan::flashed_gains(rig)?;
+    let mut follow = Follow::new(crate::scan::firmware_controller(&fw.header, rig, &gains, &mut notes)?);
+    fw.records.iter().for_each(|r| follow.step(r));
+    let start = closed_start(&follow, &trace.source, &mut notes)?;
+    let at = start.at;
     let first = fw.records[at];
-    let twin = ReplayTwin { rig, initial, overrides: Vec::new(), source: &trace.source, engine: Engine::Rapier };
-    let pred = closed_loop(&twin, controller, &t, &now_us[at..], (first.cart_counts, first.pendulum_counts), latency_s)?;
+    let scale = Scale::of(rig, start.initial.theta_rad);
+    let n = fw.records.len() - at;
+    let t_at = trace.t_s[at];
+    let ticks: Vec<Tick> = (at..fw.records.len()).map(|i| (to_ns(trace.t_s[i] - t_at), fw.records[i].t_us, trace.duty[i])).collect();
     // Recorded positions from the same base: the estimate at the start plus
     // the counts since.
-    let h = rig.hardware.as_ref().ok_or_else(|| ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml)", rig.id)))?;
-    let tau = std::f64::consts::TAU;
-    let mpc = tau / h.cart_encoder.counts_per_rev.value * h.transmission.pulley_radius_m.value * if h.cart_encoder.counts_increase_toward_positive_x { 1.0 } else { -1.0 };
-    let rpc = tau / h.pendulum_encoder.counts_per_rev.value * if h.pendulum_encoder.counts_increase_with_theta { 1.0 } else { -1.0 };
-    let x_rec: Vec<f64> = fw.records[at..].iter().map(|r| r.cart_counts.wrapping_sub(first.cart_counts) as f64 * mpc).collect();
-    let th_rec: Vec<f64> = fw.records[at..].iter().map(|r| initial.theta_rad + r.pendulum_counts.wrapping_sub(first.pendulum_counts) as f64 * rpc).collect();
-    let duty_rec: Vec<i16> = trace.duty[at..].to_vec();
-    let fit_x = opts.fit.predict(&t, &duty_rec, latency_s);
-    let twin = metrics_for(opts, &t, &x_rec, &pred.x_m, Some((&th_rec, &pred.theta_rad)), Some((&duty_rec, &pred.duty)));
-    let fit = metrics_for(opts, &t, &x_rec, &fit_x, None, None);
+    let mut recorded = (at..fw.records.len()).map(|i| {
+        let r = &fw.records[i];
+        Ok(RecordedSample {
+            t_s: trace.t_s[i] - t_at,
+            x_m: r.cart_counts.wrapping_sub(first.cart_counts) as f64 * scale.m_per_count,
+            theta_rad: Some(start.initial.theta_rad + r.pendulum_counts.wrapping_sub(first.pendulum_counts) as f64 * scale.rad_per_count),
+            duty: trace.duty[i],
+            now_us: r.t_us,
+        })
+    });
+    if rig.hardware.is_none() {
+        return Err(ReplayError::Input(format!("rig '{}' has no hardware profile (rig.toml)", rig.id)));
+    }
+    let last_s = trace.t_s[fw.records.len() - 1] - t_at;
+    let drive = Drive::Closed { controller: start.controller, counts_at_start: (first.cart_counts, first.pendulum_counts) };
+    let p = plan(rig, opts, &trace.source, start.initial, Vec::new(), drive, latency_s, n, last_s, true);
+    let scores = crate::engine::run(&p, Box::new(ticks.into_iter()), &mut recorded, sink)?;
     notes.push(format!("closed loop from record {} (line {}), the first in RUNNING; initial state from the controller's estimate", at, fw.lines[at]));
-    Ok(Replay {
-        mode: LoopMode::ClosedLoop,
-        first: at,
-        t_s: t,
-        x_recorded: x_rec,
-        x_twin: pred.x_m,
-        x_fit: fit_x,
-        theta_recorded: Some(th_rec),
-        theta_twin: Some(pred.theta_rad),
-        duty_recorded: duty_rec,
-        duty_twin: pred.duty,
-        initial,
-        latency_s,
-        twin,
-        fit,
-        notes,
-        controller_mismatches: Some(mismatches),
-    })
+    Ok(outcome(LoopMode::ClosedLoop, at, n, last_s, start.initial, latency_s, scores, notes, Some(start.mismatches)))
 }

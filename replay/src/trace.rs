@@ -109,8 +109,24 @@ impl Trace {
         self.t_s.last().copied().unwrap_or(0.0)
     }
 
+    /// What the report says of the file.
+    pub fn facts(&self) -> LogFacts<'_> {
+        LogFacts { source: &self.source, format: self.format, lines: self.lines, step_start_s: self.step_start_s, damage: &self.damage }
+    }
+
     /// Smallest and largest recorded x (relative to the first sample).
     pub fn x_range(&self) -> (f64, f64) {
         self.x_m.iter().fold((0.0f64, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)))
     }
+}
+
+/// What a replay's report says of the log it read (a trace's, or a streamed
+/// log's from its reader).
+#[derive(Debug, Clone, Copy)]
+pub struct LogFacts<'a> {
+    pub source: &'a str,
+    pub format: &'a str,
+    pub lines: u64,
+    pub step_start_s: Option<f64>,
+    pub damage: &'a DamageReport,
 }

@@ -173,7 +173,7 @@ fn the_board_reports_what_the_controller_decided() {
     let rig = Rig::seed();
     let config = controller_config(&rig, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     // Ticks at the recorded instants of a log: every 2 ms, micros() 2000·k.
-    let schedule = TickSchedule::At((0..51u64).map(|k| (k * 2_000_000, (k * 2000) as u32)).collect());
+    let schedule = TickSchedule::at((0..51u64).map(|k| (k * 2_000_000, (k * 2000) as u32)));
     let mut sil = SilBoard::powered_up(config, schedule, 0);
     let mut direct = controllers::Controller::new(config);
     let mut sensors = Sensors::from_rig(&rig, &state(std::f64::consts::PI, 0.0), SensorMode::Encoders).unwrap();

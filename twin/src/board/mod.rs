@@ -34,7 +34,7 @@ mod sil;
 
 pub use ideal::IdealBoard;
 pub use log::LogBoard;
-pub use sil::{SilBoard, TickSchedule};
+pub use sil::{SilBoard, TickSchedule, TickSource};
 
 /// What a board sees of the world during one physics step.
 pub struct World<'a> {

@@ -14,17 +14,52 @@ use crate::sensors::SensorReadings;
 use crate::time::micros;
 
 /// When a board samples.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub enum TickSchedule {
     /// Every `period_ns` from t = 0; the board's clock is the twin's
     /// (micros() of the tick).
     Every { period_ns: u64 },
-    /// At these instants (ns) with these micros() readings: a recorded
-    /// log's sample times and the clock the firmware had at each.
-    At(Vec<(u64, u32)>),
+    /// At the instants (ns) with the micros() readings a source hands out:
+    /// a recorded log's sample times and the clock the firmware had at each.
+    At(TickSource),
 }
 
-#[derive(Debug, Clone)]
+impl TickSchedule {
+    /// At the instants `ticks` gives, in time order (a list, or a log being
+    /// read: the board pulls one instant ahead and holds nothing else).
+    pub fn at(ticks: impl IntoIterator<Item = (u64, u32)> + 'static) -> TickSchedule {
+        TickSchedule::At(TickSource::new(ticks))
+    }
+}
+
+/// Sample instants pulled one at a time, with the next one kept to compare
+/// with the step's end.
+pub struct TickSource {
+    ahead: Option<(u64, u32)>,
+    rest: Box<dyn Iterator<Item = (u64, u32)>>,
+}
+
+impl TickSource {
+    pub fn new(ticks: impl IntoIterator<Item = (u64, u32)> + 'static) -> TickSource {
+        let mut rest: Box<dyn Iterator<Item = (u64, u32)>> = Box::new(ticks.into_iter());
+        TickSource { ahead: rest.next(), rest }
+    }
+
+    /// The next instant if it is before `t1_ns`, taken.
+    fn take_before(&mut self, t1_ns: u64) -> Option<(u64, u32)> {
+        let tick = self.ahead.filter(|&(tk, _)| tk < t1_ns)?;
+        self.ahead = self.rest.next();
+        Some(tick)
+    }
+}
+
+impl std::fmt::Debug for TickSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TickSource").field("ahead", &self.ahead).finish_non_exhaustive()
+    }
+}
+
+#[derive(Debug)]
 pub struct SilBoard {
     controller: Controller,
     schedule: TickSchedule,
@@ -75,12 +110,12 @@ impl SilBoard {
 
     /// The next sample instant before `t1_ns` and its clock reading.
     fn next_tick(&mut self, t1_ns: u64) -> Option<(u64, u32)> {
-        let tick = match &self.schedule {
+        let tick = match &mut self.schedule {
             TickSchedule::Every { period_ns } => {
-                let tk = self.next as u64 * period_ns;
+                let tk = self.next as u64 * *period_ns;
                 (tk < t1_ns).then(|| (tk, micros(tk)))
             }
-            TickSchedule::At(times) => times.get(self.next).copied().filter(|&(tk, _)| tk < t1_ns),
+            TickSchedule::At(source) => source.take_before(t1_ns),
         };
         if tick.is_some() {
             self.next += 1;

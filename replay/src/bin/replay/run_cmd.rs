@@ -6,10 +6,13 @@ use std::process::ExitCode;
 use model::Rig;
 use replay::ReplayError;
 use replay::csvlog::{Column, CsvMapping, MappingFile, PendulumMount, StepStart, read_csv};
-use replay::fwlog::{SegmentChoice, read_firmware_log};
+use replay::fwlog::SegmentChoice;
+use replay::logfile::replay_log_file;
 use replay::output::{json_summary, write_csv, write_rrd};
 use replay::piecewise::Cut;
-use replay::run::{LoopMode, PendulumChoice, ReplayOptions, replay};
+use replay::rows::{CsvRows, RowSink, RrdRows, Tee};
+use replay::run::{LoopMode, PendulumChoice, Replay, ReplayOptions, replay};
+use replay::trace::LogFacts;
 use replay::stream::SegmentInfo;
 use serde_json::json;
 
@@ -100,34 +103,6 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
         f => f,
     };
     let source = a.file.display().to_string();
-    let f = open(&a.file)?;
-    let (trace, segments): (_, Vec<SegmentInfo>) = match format {
-        Format::Csv => {
-            let m = csv_mapping(&a, &rig, mapping.as_ref())?;
-            let trace = read_csv(f, &m, &source, a.first_lines)?;
-            let cut = match (m.horizon_s, m.segments) {
-                (Some(h), _) => Some(Cut::Windows { horizon_s: h }),
-                (None, true) => Some(Cut::Segments { on_command: m.segment_on_command }),
-                (None, false) => None,
-            };
-            if let Some(cut) = cut {
-                let pendulum = pendulum_choice(a.pendulum, mapping.as_ref());
-                return crate::pieces_cmd::run(&a, &trace, &rig, rig_dir.as_deref(), cut, pendulum);
-            }
-            (trace, Vec::new())
-        }
-        _ => {
-            if a.columns.is_some() || a.duty.is_some() {
-                return Err(ReplayError::Input("--columns and --duty are for CSV logs: add --format csv".into()));
-            }
-            if a.horizon.is_some() || a.segments {
-                return Err(ReplayError::Input("--horizon and --segments are for CSV logs (a firmware log replays closed-loop from its RUNNING records)".into()));
-            }
-            let choice = a.segment.map_or(SegmentChoice::Longest, SegmentChoice::Index);
-            let (t, an) = read_firmware_log(f, &rig, &source, choice, a.first_lines)?;
-            (t, an.segments)
-        }
-    };
     let opts = ReplayOptions {
         mode: a.mode.map(|m| match m {
             ModeArg::Open => LoopMode::OpenLoop,
@@ -145,7 +120,57 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
         },
         ..ReplayOptions::default()
     };
-    let r = replay(&trace, &rig, &opts)?;
+    match format {
+        Format::Csv => {
+            let f = open(&a.file)?;
+            let m = csv_mapping(&a, &rig, mapping.as_ref())?;
+            let trace = read_csv(f, &m, &source, a.first_lines)?;
+            let cut = match (m.horizon_s, m.segments) {
+                (Some(h), _) => Some(Cut::Windows { horizon_s: h }),
+                (None, true) => Some(Cut::Segments { on_command: m.segment_on_command }),
+                (None, false) => None,
+            };
+            if let Some(cut) = cut {
+                let pendulum = pendulum_choice(a.pendulum, mapping.as_ref());
+                return crate::pieces_cmd::run(&a, &trace, &rig, rig_dir.as_deref(), cut, pendulum);
+            }
+            let r = replay(&trace, &rig, &opts)?;
+            if let Some(p) = &a.csv {
+                write_csv(p, &r)?;
+            }
+            if let Some(p) = &a.rrd {
+                write_rrd(p, &trace, &r)?;
+            }
+            report(&a, trace.facts(), &r, &rig, &[])
+        }
+        _ => {
+            if a.columns.is_some() || a.duty.is_some() {
+                return Err(ReplayError::Input("--columns and --duty are for CSV logs: add --format csv".into()));
+            }
+            if a.horizon.is_some() || a.segments {
+                return Err(ReplayError::Input("--horizon and --segments are for CSV logs (a firmware log replays closed-loop from its RUNNING records)".into()));
+            }
+            let choice = a.segment.map_or(SegmentChoice::Longest, SegmentChoice::Index);
+            // Streamed: the rows are written as the twin produces them.
+            let mut csv = a.csv.as_deref().map(|p| CsvRows::create(p, true)).transpose()?;
+            let mut rrd = a.rrd.as_deref().map(|p| RrdRows::create(p, &source)).transpose()?;
+            let mut sinks: Vec<&mut dyn RowSink> = Vec::new();
+            if let Some(c) = csv.as_mut() {
+                sinks.push(c);
+            }
+            if let Some(r) = rrd.as_mut() {
+                sinks.push(r);
+            }
+            let (r, an) = replay_log_file(&a.file, &rig, &opts, choice, a.first_lines, &mut Tee(sinks))?;
+            let facts = LogFacts { source: &source, format: "firmware", lines: an.lines, step_start_s: None, damage: &an.damage };
+            report(&a, facts, &r, &rig, &an.segments)
+        }
+    }
+}
+
+/// Judges, prints and writes the summary of a replay.
+fn report(a: &RunArgs, log: LogFacts<'_>, r: &Replay, rig: &Rig, segments: &[SegmentInfo]) -> Result<ExitCode, ReplayError> {
+    let source = log.source;
 
     let mut failures = Vec::new();
     if let Some(m) = a.max_rmse_x
@@ -170,7 +195,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
     });
 
     if !a.quiet {
-        print_report(&trace, &r);
+        print_report(log, r);
     }
     let verdict = if r.twin_beats_fit() { "the twin beats the fit" } else { "the fit beats the twin" };
     println!(
@@ -190,13 +215,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
         eprintln!("replay: FAIL: {f}");
     }
     if let Some(p) = &a.json {
-        write_json(p, &json_summary(&trace, &r, &rig, &segments, &thresholds, pass, &failures))?;
-    }
-    if let Some(p) = &a.csv {
-        write_csv(p, &r)?;
-    }
-    if let Some(p) = &a.rrd {
-        write_rrd(p, &trace, &r)?;
+        write_json(p, &json_summary(log, r, rig, segments, &thresholds, pass, &failures))?;
     }
     Ok(if pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
@@ -205,8 +224,8 @@ fn fmt_opt(v: Option<f64>, scale: f64, unit: &str) -> String {
     v.map_or("-".to_string(), |v| format!("{:.3} {unit}", v * scale))
 }
 
-fn print_report(trace: &replay::trace::Trace, r: &replay::run::Replay) {
-    println!("source: {} ({}), {} lines, {} samples over {:.3} s", trace.source, trace.format, trace.lines, r.t_s.len(), r.t_s.last().copied().unwrap_or(0.0));
+fn print_report(log: LogFacts<'_>, r: &Replay) {
+    println!("source: {} ({}), {} lines, {} samples over {:.3} s", log.source, log.format, log.lines, r.samples, r.duration_s);
     println!(
         "initial state: x {:+.4} m, ẋ {:+.4} m/s, θ {:+.4} rad, θ̇ {:+.4} rad/s; latency {:.4} s",
         r.initial.x_m, r.initial.x_dot_m_s, r.initial.theta_rad, r.initial.theta_dot_rad_s, r.latency_s
@@ -214,7 +233,7 @@ fn print_report(trace: &replay::trace::Trace, r: &replay::run::Replay) {
     for n in &r.notes {
         println!("note: {n}");
     }
-    let lines = trace.damage.lines();
+    let lines = log.damage.lines();
     if lines.is_empty() {
         println!("damage: none");
     }
