@@ -1,7 +1,10 @@
 //! A whole serial stream, any bytes, cut into reads of any sizes: the
 //! damage-counting reader gives the same items, counts and damage report
 //! however the bytes arrive (a UART hands them over in arbitrary pieces),
-//! and the replay-side reader (`read_firmware_log`) refuses or reads it.
+//! the pull reader (`LogItems`) gives the same items, and the replay-side
+//! readers — the whole-trace one (`read_firmware_log`) and the streamed
+//! replay's first pass (`scan_log`) — refuse it alike or agree on the
+//! segment.
 //!
 //! Input: two bytes that seed the read sizes, then the stream.
 #![no_main]
@@ -9,6 +12,8 @@
 use cartpole_fuzz::{check_trace, exercise_message, seed_rig};
 use libfuzzer_sys::fuzz_target;
 use replay::fwlog::{SegmentChoice, read_firmware_log};
+use replay::scan::scan_log;
+use serial_log::items::LogItems;
 use serial_log::stream::{Item, LineSplitter, LogAnalyzer, RawLine};
 
 /// Runs the analyser over `pieces`, in order, as one stream.
@@ -61,10 +66,25 @@ fuzz_target!(|data: &[u8]| {
     assert_eq!(good, whole.records, "records handed out vs counted");
     assert!(whole.damage.total_damage() <= whole.lines + whole.records, "more damage than lines");
 
+    let pulled: Vec<Item> = LogItems::new(stream, 4).map(|i| i.expect("a slice cannot fail to read")).collect();
+    assert_eq!(pulled, whole_items, "the pull reader's items differ from the callback reader's");
+
+    // The streamed replay's first pass and the whole-trace reader choose
+    // the same segment and see the same records in it.
     for choice in [SegmentChoice::Longest, SegmentChoice::Index(1)] {
-        match read_firmware_log(stream, seed_rig(), "fuzz.log", choice, 4) {
-            Ok((trace, _)) => check_trace(&trace),
-            Err(e) => exercise_message(&e),
+        match (read_firmware_log(stream, seed_rig(), "fuzz.log", choice, 4), scan_log(stream, seed_rig(), "fuzz.log", choice, 4)) {
+            (Ok((trace, _)), Ok((scan, _))) => {
+                check_trace(&trace);
+                assert_eq!(scan.records, trace.len(), "records of the segment");
+                assert_eq!(scan.x_range_m, trace.x_range(), "x range of the segment");
+                let running = trace.modes.as_ref().is_some_and(|m| m.contains(&controllers::Mode::Running));
+                assert_eq!(scan.running.is_some(), running, "RUNNING in the segment");
+            }
+            (Err(a), Err(b)) => {
+                exercise_message(&a);
+                assert_eq!(a.to_string(), b.to_string(), "the two readers refuse the log differently");
+            }
+            (a, b) => panic!("one reader takes the log, the other refuses it: {:?} / {:?}", a.map(|t| t.0.len()), b.map(|s| s.0.records)),
         }
     }
 });
