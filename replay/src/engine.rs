@@ -30,8 +30,6 @@ pub struct RecordedSample {
     pub theta_rad: Option<f64>,
     /// The recorded command from this sample on.
     pub duty: i16,
-    /// The firmware's micros() at the sample (closed loop).
-    pub now_us: u32,
 }
 
 /// What drives the twin.

@@ -64,7 +64,6 @@ pub fn replay_log_file(path: &Path, rig: &Rig, opts: &ReplayOptions, choice: Seg
                 x_m: r.record.cart_counts.wrapping_sub(first.record.cart_counts) as f64 * scale.m_per_count,
                 theta_rad: Some(theta0 + r.record.pendulum_counts as f64 * scale.rad_per_count),
                 duty: r.record.duty,
-                now_us: r.record.t_us,
             };
             let last_s = (seg.last_t_us - first.t_us) as f64 * 1e-6;
             let p = plan(rig, opts, &source, start.initial, start.overrides, Drive::Open, latency_s, seg.records, last_s, true);
@@ -85,7 +84,6 @@ pub fn replay_log_file(path: &Path, rig: &Rig, opts: &ReplayOptions, choice: Seg
                 x_m: r.record.cart_counts.wrapping_sub(at.record.cart_counts) as f64 * scale.m_per_count,
                 theta_rad: Some(theta_start + r.record.pendulum_counts.wrapping_sub(at.record.pendulum_counts) as f64 * scale.rad_per_count),
                 duty: r.record.duty,
-                now_us: r.record.t_us,
             };
             let n = seg.records - start.at;
             let last_s = (seg.last_t_us - first.t_us) as f64 * 1e-6 - t_at;

@@ -258,7 +258,7 @@ fn replay_open(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64, s
     let t0 = trace.t_s.first().copied().unwrap_or(0.0);
     let last_s = trace.t_s.last().map_or(0.0, |t| t - t0);
     let ticks: Vec<Tick> = trace.t_s.iter().zip(&trace.duty).map(|(t, d)| (to_ns(t - t0), 0, *d)).collect();
-    let mut recorded = (0..n).map(|i| Ok(RecordedSample { t_s: trace.t_s[i], x_m: trace.x_m[i], theta_rad: trace.theta_rad.as_ref().map(|th| th[i]), duty: trace.duty[i], now_us: 0 }));
+    let mut recorded = (0..n).map(|i| Ok(RecordedSample { t_s: trace.t_s[i], x_m: trace.x_m[i], theta_rad: trace.theta_rad.as_ref().map(|th| th[i]), duty: trace.duty[i] }));
     let p = plan(rig, opts, &trace.source, start.initial, start.overrides, Drive::Open, latency_s, n, last_s, trace.theta_rad.is_some());
     let scores = crate::engine::run(&p, Box::new(ticks.into_iter()), &mut recorded, sink)?;
     Ok(outcome(LoopMode::OpenLoop, 0, n, trace.duration_s(), start.initial, latency_s, scores, notes, None))
@@ -286,7 +286,6 @@ fn replay_closed(trace: &Trace, rig: &Rig, opts: &ReplayOptions, latency_s: f64,
             x_m: r.cart_counts.wrapping_sub(first.cart_counts) as f64 * scale.m_per_count,
             theta_rad: Some(start.initial.theta_rad + r.pendulum_counts.wrapping_sub(first.pendulum_counts) as f64 * scale.rad_per_count),
             duty: trace.duty[i],
-            now_us: r.t_us,
         })
     });
     if rig.hardware.is_none() {
