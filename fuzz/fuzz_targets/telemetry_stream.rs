@@ -9,7 +9,7 @@
 //! Input: two bytes that seed the read sizes, then the stream.
 #![no_main]
 
-use cartpole_fuzz::{check_trace, exercise_message, seed_rig};
+use cartpole_fuzz::{check_trace, exercise_message, seed_gains, seed_rig};
 use libfuzzer_sys::fuzz_target;
 use replay::fwlog::{SegmentChoice, read_firmware_log};
 use replay::scan::scan_log;
@@ -64,7 +64,10 @@ fuzz_target!(|data: &[u8]| {
     assert_eq!(whole.damage, cut.damage);
     let good = whole_items.iter().filter(|i| matches!(i, Item::Record(_))).count() as u64;
     assert_eq!(good, whole.records, "records handed out vs counted");
-    assert!(whole.damage.total_damage() <= whole.lines + whole.records, "more damage than lines");
+    // A line is damaged in one way, except a kept record, which can open a
+    // seq gap, leave part of it unaccounted, raise the dropped counter and
+    // jump in time: four kinds at one line.
+    assert!(whole.damage.total_damage() <= whole.lines + 3 * whole.records, "more damage than lines");
 
     let pulled: Vec<Item> = LogItems::new(stream, 4).map(|i| i.expect("a slice cannot fail to read")).collect();
     assert_eq!(pulled, whole_items, "the pull reader's items differ from the callback reader's");
@@ -72,7 +75,7 @@ fuzz_target!(|data: &[u8]| {
     // The streamed replay's first pass and the whole-trace reader choose
     // the same segment and see the same records in it.
     for choice in [SegmentChoice::Longest, SegmentChoice::Index(1)] {
-        match (read_firmware_log(stream, seed_rig(), "fuzz.log", choice, 4), scan_log(stream, seed_rig(), "fuzz.log", choice, 4)) {
+        match (read_firmware_log(stream, seed_rig(), "fuzz.log", choice, 4), scan_log(stream, seed_rig(), seed_gains(), "fuzz.log", choice, 4)) {
             (Ok((trace, _)), Ok((scan, _))) => {
                 check_trace(&trace);
                 assert_eq!(scan.records, trace.len(), "records of the segment");

@@ -14,6 +14,14 @@ pub fn seed_rig() -> &'static model::Rig {
     RIG.get_or_init(model::Rig::seed)
 }
 
+/// The seed rig's flashed gains, resolved once: resolving them reads and
+/// checks its gains file, which would otherwise dominate each input of the
+/// stream target (4× slower).
+pub fn seed_gains() -> Result<&'static controllers::design::ResolvedGains, &'static str> {
+    static GAINS: OnceLock<Result<controllers::design::ResolvedGains, String>> = OnceLock::new();
+    GAINS.get_or_init(|| replay::scan::flashed_gains(seed_rig()).map_err(|e| e.to_string())).as_ref().map_err(String::as_str)
+}
+
 /// Splits one input into two files at the first NUL byte (text files never
 /// hold one): `(first, rest)`, or `(everything, empty)` without a NUL.
 pub fn split_at_nul(data: &[u8]) -> (&[u8], &[u8]) {

@@ -211,6 +211,7 @@ pub(crate) fn open_start(rig: &Rig, opts: &ReplayOptions, x_range_m: (f64, f64),
 }
 
 /// A closed-loop replay's start from the followed controller.
+#[derive(Debug)]
 pub(crate) struct ClosedStart {
     pub controller: controllers::Controller,
     pub initial: State,

@@ -91,17 +91,19 @@ impl SegmentState for SegmentScan {
     }
 }
 
-/// Reads the log once and keeps the chosen segment's scan.
-pub fn scan_log<R: std::io::Read>(input: R, rig: &Rig, source: &str, choice: SegmentChoice, first_lines_limit: usize) -> Result<(SegmentScan, LogAnalyzer), ReplayError> {
+/// Reads the log once and keeps the chosen segment's scan. `gains` are the
+/// flashed gains the controller is followed with, resolved once by the
+/// caller (a file read and a design); Err says why it is not followed (no
+/// gains, or an open-loop replay that does not need it).
+pub fn scan_log<R: std::io::Read>(input: R, rig: &Rig, gains: Result<&ResolvedGains, &str>, source: &str, choice: SegmentChoice, first_lines_limit: usize) -> Result<(SegmentScan, LogAnalyzer), ReplayError> {
     let m_per_count = counts_scale(rig)?.m_per_count;
-    let gains = flashed_gains(rig);
     let mut pick = SegmentPick::new(choice);
     let analyzer = read_log(input, first_lines_limit, |item| match item {
         Item::Header { segment, header, .. } => pick.header(segment, || {
             let mut notes = Vec::new();
             let follow = match &gains {
                 Ok(g) => firmware_controller(&header, rig, g, &mut notes).map(Follow::new).map_err(|e| e.to_string()),
-                Err(e) => Err(e.to_string()),
+                Err(why) => Err(why.to_string()),
             };
             SegmentScan { index: segment, header: *header, records: 0, first: None, last_t_us: 0, running: None, x_range_m: (0.0, 0.0), follow, follow_notes: notes }
         }),

@@ -152,3 +152,33 @@ fn memory_does_not_grow_with_the_log() {
     }
     assert!(peaks[1] <= peaks[0] + 8 * 1024, "peak RSS {} KiB for the 10 MB log against {} KiB for the 1 MB one", peaks[1], peaks[0]);
 }
+
+#[test]
+fn a_refused_firmware_log_leaves_the_outputs_as_they_were() {
+    // The streamed replay writes its CSV and recording as it goes, so it
+    // makes them; a log refused in the first pass must not get that far and
+    // truncate what the user had there. Two refusals: records without any
+    // header, and closed loop asked of a log that never reaches RUNNING.
+    let dir = test_support::scratch("replay-streamed-refused");
+    let mut no_header = Vec::new();
+    records(50, 10.0, 0, &mut no_header);
+    let mut never_running = Vec::new();
+    header(Mode::Homing, &mut never_running);
+    records(200, 10.0, u32::MAX, &mut never_running);
+    for (name, log, extra, expected) in [("no-header", no_header, &[][..], "header"), ("never-running", never_running, &["--mode", "closed"][..], "RUNNING")] {
+        let path = dir.join(format!("{name}.log"));
+        std::fs::write(&path, log).unwrap();
+        let csv = dir.join(format!("{name}.csv"));
+        let rrd = dir.join(format!("{name}.rrd"));
+        std::fs::write(&csv, "the user's earlier CSV\n").unwrap();
+        let _ = std::fs::remove_file(&rrd);
+        let mut args = vec!["run", path.to_str().unwrap(), "-q", "--csv", csv.to_str().unwrap(), "--rrd", rrd.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_replay")).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name}: the log was taken: {err}");
+        assert!(err.contains(path.to_str().unwrap()) && err.contains(expected), "{name}: the error names neither the file nor what was missing: {err}");
+        assert_eq!(std::fs::read_to_string(&csv).unwrap(), "the user's earlier CSV\n", "{name}: the CSV was overwritten");
+        assert!(!rrd.exists(), "{name}: a recording was made for a refused log");
+    }
+}

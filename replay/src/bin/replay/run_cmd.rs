@@ -7,7 +7,7 @@ use model::Rig;
 use replay::ReplayError;
 use replay::csvlog::{Column, CsvMapping, MappingFile, PendulumMount, StepStart, read_csv};
 use replay::fwlog::SegmentChoice;
-use replay::logfile::replay_log_file;
+use replay::logfile::scan_log_file;
 use replay::output::{json_summary, write_csv, write_rrd};
 use replay::piecewise::Cut;
 use replay::rows::{CsvRows, RowSink, RrdRows, Tee};
@@ -151,7 +151,9 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
                 return Err(ReplayError::Input("--horizon and --segments are for CSV logs (a firmware log replays closed-loop from its RUNNING records)".into()));
             }
             let choice = a.segment.map_or(SegmentChoice::Longest, SegmentChoice::Index);
-            // Streamed: the rows are written as the twin produces them.
+            // Streamed: the rows are written as the twin produces them, to
+            // outputs made only once the log has been taken.
+            let scanned = scan_log_file(&a.file, &rig, &opts, choice, a.first_lines)?;
             let mut csv = a.csv.as_deref().map(|p| CsvRows::create(p, true)).transpose()?;
             let mut rrd = a.rrd.as_deref().map(|p| RrdRows::create(p, &source)).transpose()?;
             let mut sinks: Vec<&mut dyn RowSink> = Vec::new();
@@ -161,7 +163,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, ReplayError> {
             if let Some(r) = rrd.as_mut() {
                 sinks.push(r);
             }
-            let (r, an) = replay_log_file(&a.file, &rig, &opts, choice, a.first_lines, &mut Tee(sinks))?;
+            let (r, an) = scanned.replay(&rig, &opts, &mut Tee(sinks))?;
             let facts = LogFacts { source: &source, format: "firmware", lines: an.lines, step_start_s: None, damage: &an.damage };
             report(&a, facts, &r, &rig, &an.segments)
         }
