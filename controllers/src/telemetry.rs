@@ -18,6 +18,8 @@
 //! need 32-bit divisions), signed ones with a leading `-`. Header numbers are
 //! decimal: the header is written once.
 
+mod record_line;
+
 use crate::firmware::GainsHash;
 use crate::supervisor::{Event, KillReason, Mode};
 
@@ -114,31 +116,18 @@ pub fn crc8(bytes: &[u8]) -> u8 {
     crc
 }
 
-/// CRC-8/SMBUS of each nibble value shifted through the register: 16 bytes
-/// (the AVR keeps constants in RAM, so no 256-byte table).
-const CRC8_NIBBLE: [u8; 16] = {
-    let mut table = [0u8; 16];
-    let mut n = 0;
-    while n < 16 {
-        let mut crc = (n as u8) << 4;
-        let mut bit = 0;
-        while bit < 4 {
-            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
-            bit += 1;
-        }
-        table[n] = crc;
-        n += 1;
-    }
-    table
-};
-
-/// One byte into the CRC, a nibble at a time (4 constant shifts and two
-/// lookups instead of 8 conditional steps).
-#[inline]
+/// One byte into the CRC, without a table or a bit loop. The register
+/// after eight shifts is x·z⁸ mod P for x = crc ^ byte, and with
+/// P = z⁸ + z² + z + 1 that is linear in x: (x ^ x>>6 ^ x>>7) times
+/// (z² + z + 1), i.e. v ^ v<<1 ^ v<<2 in eight bits. About 19 single-cycle
+/// instructions on the AVR, no memory access, against two table lookups for
+/// the nibble method it replaces; checked against the bitwise definition for every
+/// register and byte (controllers/tests/telemetry_encode.rs).
+#[inline(always)]
 pub fn crc8_update(crc: u8, byte: u8) -> u8 {
-    let crc = crc ^ byte;
-    let crc = (crc << 4) ^ CRC8_NIBBLE[(crc >> 4) as usize];
-    (crc << 4) ^ CRC8_NIBBLE[(crc >> 4) as usize]
+    let x = crc ^ byte;
+    let v = x ^ (x >> 6) ^ (x >> 7);
+    v ^ (v << 1) ^ (v << 2)
 }
 
 /// One-character mode code of a record. Lower case: killed, with the reason.
@@ -191,17 +180,22 @@ pub fn kill_reason_from_name(name: &[u8]) -> Option<KillReason> {
 const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
 const HEX_LOWER: &[u8; 16] = b"0123456789abcdef";
 
-/// Bounds-checked appends into the caller's buffer; after the first
-/// overflow every append is ignored and `finish` returns `None`.
+/// Bounds-checked appends into the caller's buffer, the CRC kept as the
+/// bytes go (no second pass over the line); after the first overflow every
+/// append is ignored and `finish` returns `None`. For the rare lines (events)
+/// and buffers of any size; the record has its own faster encoder
+/// (`record_line`).
 struct Writer<'a> {
     buf: &'a mut [u8],
     len: usize,
+    crc: u8,
     overflow: bool,
 }
 
 impl<'a> Writer<'a> {
+    #[inline]
     fn new(buf: &'a mut [u8]) -> Self {
-        Self { buf, len: 0, overflow: false }
+        Self { buf, len: 0, crc: 0, overflow: false }
     }
 
     #[inline]
@@ -210,6 +204,7 @@ impl<'a> Writer<'a> {
             Some(slot) => {
                 *slot = b;
                 self.len += 1;
+                self.crc = crc8_update(self.crc, b);
             }
             None => self.overflow = true,
         }
@@ -222,6 +217,7 @@ impl<'a> Writer<'a> {
     }
 
     /// `,` then the field.
+    #[inline]
     fn sep(&mut self) {
         self.byte(b',');
     }
@@ -245,20 +241,10 @@ impl<'a> Writer<'a> {
         }
     }
 
-    /// `-` and the magnitude in hex for negative values.
-    fn hex_i32(&mut self, v: i32) {
-        if v < 0 {
-            self.byte(b'-');
-        }
-        self.hex_u32(v.unsigned_abs());
-    }
-
     /// Appends `*XX\n` with the CRC of everything written so far.
+    #[inline]
     fn finish(mut self) -> Option<usize> {
-        if self.overflow {
-            return None;
-        }
-        let crc = crc8(self.buf.get(..self.len)?);
+        let crc = self.crc;
         self.byte(b'*');
         self.byte(HEX_UPPER[(crc >> 4) as usize]);
         self.byte(HEX_UPPER[(crc & 0xf) as usize]);
@@ -267,29 +253,19 @@ impl<'a> Writer<'a> {
     }
 }
 
-/// Writes one data record; returns its length (at most [`MAX_RECORD_LEN`]).
+/// Writes one data record; returns its length (at most [`MAX_RECORD_LEN`]),
+/// or `None` when `buf` is shorter than the line.
 pub fn encode_record(record: &Record, buf: &mut [u8]) -> Option<usize> {
-    let mut w = Writer::new(buf);
-    w.byte(TAG_RECORD);
-    w.sep();
-    w.hex_u32(record.seq);
-    w.sep();
-    w.hex_u32(record.t_us);
-    w.sep();
-    w.byte(mode_code(record.mode));
-    w.sep();
-    w.hex_i32(record.cart_counts);
-    w.sep();
-    w.hex_i32(record.pendulum_counts);
-    w.sep();
-    w.hex_i32(record.duty as i32);
-    w.sep();
-    w.byte(if record.limit_switch { b'1' } else { b'0' });
-    w.sep();
-    w.hex_u32(record.dropped);
-    w.sep();
-    w.hex_u32(record.step_cycles as u32);
-    w.finish()
+    match buf.get_mut(..MAX_RECORD_LEN).and_then(|b| <&mut record_line::RecordBuf>::try_from(b).ok()) {
+        Some(whole) => Some(record_line::encode(record, whole)),
+        None => {
+            let mut line = [0u8; MAX_RECORD_LEN];
+            let n = record_line::encode(record, &mut line);
+            let out = buf.get_mut(..n)?;
+            out.copy_from_slice(line.get(..n)?);
+            Some(n)
+        }
+    }
 }
 
 /// Writes one event line; returns its length (at most [`MAX_EVENT_LEN`]).

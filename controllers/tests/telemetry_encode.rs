@@ -184,3 +184,67 @@ fn the_nibble_crc_matches_the_bitwise_definition() {
     let line = b"D,ffffffff,ffffffff,l,-80000000,-80000000,-8000,1,ffffffff,ffff";
     assert_eq!(crc8(line), bitwise(line));
 }
+
+#[test]
+fn the_crc_update_is_the_bitwise_step_for_every_register_and_byte() {
+    // The table-free update (a linear map of crc ^ byte) against eight
+    // conditional shifts, over all 65 536 pairs.
+    for crc in 0..=255u8 {
+        for byte in 0..=255u8 {
+            let mut r = crc ^ byte;
+            for _ in 0..8 {
+                r = if r & 0x80 != 0 { (r << 1) ^ 0x07 } else { r << 1 };
+            }
+            assert_eq!(telemetry::crc8_update(crc, byte), r, "crc {crc:#04x}, byte {byte:#04x}");
+        }
+    }
+}
+
+/// The record line as docs/serial-log.md defines it, written with the
+/// standard formatter: the reference the firmware's encoder is held to.
+fn reference_line(r: &Record) -> String {
+    let signed = |v: i32| if v < 0 { format!("-{:x}", v.unsigned_abs()) } else { format!("{v:x}") };
+    let body = format!(
+        "D,{:x},{:x},{},{},{},{},{},{:x},{:x}",
+        r.seq,
+        r.t_us,
+        telemetry::mode_code(r.mode) as char,
+        signed(r.cart_counts),
+        signed(r.pendulum_counts),
+        signed(r.duty as i32),
+        if r.limit_switch { 1 } else { 0 },
+        r.dropped,
+        r.step_cycles
+    );
+    format!("{body}*{:02X}\n", crc8(body.as_bytes()))
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(4096))]
+    #[test]
+    fn every_record_encodes_as_the_reference(
+        seq in proptest::prelude::any::<u32>(), t_us in proptest::prelude::any::<u32>(), mode in 0usize..10,
+        cart in proptest::prelude::any::<i32>(), pend in -70_000i32..70_000, duty in proptest::prelude::any::<i16>(),
+        limit in proptest::prelude::any::<bool>(), dropped in proptest::prelude::any::<u32>(), cycles in proptest::prelude::any::<u16>(),
+        small in 0u8..4,
+    ) {
+        const MODES: [Mode; 10] = [
+            Mode::Homing, Mode::BackingOff, Mode::Centring, Mode::WaitingStill, Mode::WaitingLift, Mode::SwingingUp, Mode::Running,
+            Mode::Killed(KillReason::LimitSwitch), Mode::Killed(KillReason::TrackEnd), Mode::Killed(KillReason::Angle),
+        ];
+        // Small values too (the leading-zero logic), not only wide ones.
+        let shrink = |v: u32| if small > 0 { v >> (8 * small) } else { v };
+        let r = Record {
+            seq: shrink(seq), t_us: shrink(t_us), mode: MODES[mode], cart_counts: (cart >> (8 * small as u32)), pendulum_counts: pend,
+            duty, limit_switch: limit, dropped: shrink(dropped), step_cycles: cycles >> (4 * small as u32),
+        };
+        let want = reference_line(&r);
+        let mut buf = [0u8; MAX_RECORD_LEN];
+        let n = encode_record(&r, &mut buf).unwrap();
+        proptest::prop_assert_eq!(text(&buf, n), want.as_str());
+        // A buffer of exactly the line's length is enough; one byte less is not.
+        let mut exact = vec![0u8; n];
+        proptest::prop_assert_eq!(encode_record(&r, &mut exact), Some(n));
+        proptest::prop_assert_eq!(encode_record(&r, &mut exact[..n - 1]), None);
+    }
+}
