@@ -7,13 +7,18 @@
 #                                   and an open switch, so it stays in Homing)
 #   running : `sim,bench-running`   starts in Running on synthetic counts, to
 #                                   measure the balancing step
+#   encode  : `sim,bench-running,bench-encode-cycles`  the same, with each
+#                                   record's step_cycles carrying the previous
+#                                   record's encoding; held to ENCODE_MAX_CYCLES
+#                                   (default 1700: the 1 669 measured after
+#                                   the encoder's rewrite, docs/firmware.md)
 # Each halts by itself after FIRMWARE_SIM_CYCLES control cycles (default 1500
 # = 3 s of simulated time): motor off, UART drained, sleep with interrupts
 # disabled, which ends simavr. A wall-clock timeout (SIMAVR_TIMEOUT_S, default
 # 120 s) only guards against a hang. simavr prints the UART on stderr with
 # ANSI colour codes and a '.' for each '\n'; both are stripped, then
 # `replay-check` (replay/src/bin) parses every line and prints the step
-# cycles per mode. Logs: target/sim/{homing,running}.log.
+# cycles per mode. Logs: target/sim/{homing,running,encode}.log.
 #
 # Needs simavr (Debian package simavr), the AVR toolchain of build.sh, and
 # the host cargo for replay-check.
@@ -39,13 +44,14 @@ build() { # name features
 }
 build homing sim
 build running sim,bench-running
+build encode sim,bench-running,bench-encode-cycles
 
 # The host parser, built once.
 (cd "$root" && "$cargo_host" build -q --release --workspace --bins)
 check="$root/target/release/replay-check"
 
 status=0
-for name in homing running; do
+for name in homing running encode; do
   echo "==== simavr: $name ($cycles cycles) ===="
   set +e
   timeout "$timeout_s" simavr -m atmega328p -f 16000000 "$out/$name.elf" 2>"$out/$name.raw" >"$out/$name.simavr-stdout"
@@ -60,6 +66,7 @@ for name in homing running; do
   case $name in
     homing) want=(--mode H) ;;
     running) want=(--mode R) ;;
+    encode) want=(--mode R --max-cycles "${ENCODE_MAX_CYCLES:-1700}") ;;
   esac
   if ! "$check" "$out/$name.log" --min-records $((cycles - 5)) "${want[@]}"; then
     status=1

@@ -1,18 +1,20 @@
-//! `replay-check FILE [--min-records N] [--mode CODE]...`: checks a captured
+//! `replay-check FILE [--min-records N] [--mode CODE]... [--max-cycles N]`: checks a captured
 //! telemetry log (e.g. simavr's UART output with the colour codes stripped)
 //! and prints a summary with the step-cycle figures per mode.
 //!
 //! Exit 0 when the log has a header, at least N records (default 100),
 //! every line after the header parses, the sequence is unbroken or its gaps
 //! are counted as dropped, and every `--mode` code (H, B, C, S, L, R, l, t,
-//! a) occurs in the records; 1 when a check fails; 2 on bad usage.
+//! a) occurs in the records, and no record's `step_cycles` is above
+//! `--max-cycles` (a cycle budget: simavr counts cycles exactly, so this is
+//! deterministic, not a timing); 1 when a check fails; 2 on bad usage.
 
 use std::process::ExitCode;
 
 use replay::capture::summarize;
 
 fn usage(message: &str) -> ExitCode {
-    eprintln!("replay-check: {message}\nusage: replay-check FILE|- [--min-records N] [--mode CODE]...");
+    eprintln!("replay-check: {message}\nusage: replay-check FILE|- [--min-records N] [--mode CODE]... [--max-cycles N]");
     ExitCode::from(2)
 }
 
@@ -21,11 +23,16 @@ fn main() -> ExitCode {
     let mut file = None;
     let mut min_records: usize = 100;
     let mut modes: Vec<char> = Vec::new();
+    let mut max_cycles: Option<u32> = None;
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--min-records" => match args.next().and_then(|v| v.parse().ok()) {
                 Some(n) => min_records = n,
                 None => return usage("--min-records needs a whole number"),
+            },
+            "--max-cycles" => match args.next().and_then(|v| v.parse().ok()) {
+                Some(n) => max_cycles = Some(n),
+                None => return usage("--max-cycles needs a whole number"),
             },
             "--mode" => match args.next().map(|v| v.chars().collect::<Vec<_>>()) {
                 Some(c) if c.len() == 1 => modes.push(c[0]),
@@ -81,6 +88,13 @@ fn main() -> ExitCode {
     for m in modes {
         if !s.cycles.iter().any(|(c, _)| *c == m) {
             failures.push(format!("no record in mode '{m}'"));
+        }
+    }
+    if let Some(budget) = max_cycles {
+        for (code, c) in &s.cycles {
+            if u32::from(c.max) > budget {
+                failures.push(format!("mode {code}: step cycles up to {}, above --max-cycles {budget}", c.max));
+            }
         }
     }
     if let (Some(h), Some(lo), Some(hi)) = (&s.header, s.dt_us_min, s.dt_us_max) {
