@@ -199,6 +199,44 @@ fn repeats_time_jumps_and_events() {
 }
 
 #[test]
+fn a_record_at_the_previous_instant_is_skipped_so_time_always_increases() {
+    // Found by the telemetry_stream fuzz target: a line whose seq was
+    // damaged while its CRC still held (a 1-in-256 collision) arrived with a
+    // later seq and the previous record's t_us. Kept, the trace had two
+    // samples at one instant and the replay's times stopped increasing.
+    let mut lines = clean(10, 0, 0);
+    lines.insert(6, record(40, 8000, 0)); // line 7: seq 40 at record 4's instant (line 6)
+    let r = read(&join(&lines));
+    assert_eq!(lines_of(&r, DamageKind::TimeJump), vec![7]);
+    assert_eq!(r.records.len(), 10, "the record at a repeated instant was kept");
+    assert!(r.records.windows(2).all(|w| w[1].t_us > w[0].t_us), "times do not increase");
+    // Nothing is counted missing for it: the next record follows record 4.
+    assert_eq!(r.analyzer.damage.get(DamageKind::SeqGap).count, 0);
+    // The whole-trace reader (the fuzz target's check) agrees.
+    let (trace, _) = replay::fwlog::read_firmware_log(&join(&lines)[..], &model::Rig::seed(), "t.log", replay::fwlog::SegmentChoice::Longest, 10).unwrap();
+    assert_eq!(trace.len(), 10);
+    assert!(trace.t_s.windows(2).all(|w| w[1] > w[0]), "trace times do not increase");
+}
+
+#[test]
+fn one_record_can_carry_four_kinds_of_damage() {
+    // Ten records missing, two of them explained by the dropped counter,
+    // and the time off by more than the gap: the one line counts as a seq
+    // gap, an unaccounted gap, dropped lines and a time jump (the stream
+    // fuzz target's bound on the damage per line was one too strict).
+    let mut lines = clean(6, 0, 0);
+    lines.push(record(16, 90_000, 2)); // line 8: seq 6..=15 missing, 2 dropped
+    let r = read(&join(&lines));
+    for kind in [DamageKind::SeqGap, DamageKind::UnaccountedGap, DamageKind::DroppedLines, DamageKind::TimeJump] {
+        assert_eq!(lines_of(&r, kind), vec![8], "{kind:?}");
+    }
+    assert_eq!(r.analyzer.damage.get(DamageKind::SeqGap).amount, 10);
+    assert_eq!(r.analyzer.damage.get(DamageKind::UnaccountedGap).amount, 8);
+    assert_eq!(r.analyzer.damage.total_damage(), 4);
+    assert_eq!(r.records.len(), 7);
+}
+
+#[test]
 fn empty_lines_and_crlf() {
     let mut log = Vec::new();
     for l in clean(5, 0, 0) {

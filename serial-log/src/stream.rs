@@ -146,7 +146,8 @@ pub enum DamageKind {
     /// The firmware's `dropped_lines` counter rose: it could not send lines.
     DroppedLines,
     /// `t_us` stepped by something other than the records' seq gap times the
-    /// period (±25 %).
+    /// period (±25 %). A record at the previous one's instant is skipped, so
+    /// a segment's times always increase.
     TimeJump,
     /// `seq` wrapped past 2³² (legal, noted).
     SeqWrap,
@@ -457,6 +458,16 @@ impl LogAnalyzer {
                     self.damage.note(DamageKind::SeqBackwards, line_no, 1);
                     return None;
                 }
+                let dt = r.t_us.wrapping_sub(p.record.t_us) as u64;
+                if dt == 0 {
+                    // A later seq at the same instant: not a sample the
+                    // firmware took (each cycle's micros() is a period on),
+                    // but a damaged line whose CRC still held — found by
+                    // fuzzing (a 1-in-256 CRC collision). Kept, it gave the
+                    // trace two samples at one time.
+                    self.damage.note(DamageKind::TimeJump, line_no, 1);
+                    return None;
+                }
                 if r.seq < p.record.seq {
                     self.damage.note(DamageKind::SeqWrap, line_no, 1);
                 }
@@ -477,7 +488,6 @@ impl LogAnalyzer {
                 if dropped > 0 {
                     self.damage.note(DamageKind::DroppedLines, line_no, dropped);
                 }
-                let dt = r.t_us.wrapping_sub(p.record.t_us) as u64;
                 if self.period_us > 0 {
                     let expected = gap as u64 * self.period_us as u64;
                     if dt * 4 < expected * 3 || dt * 4 > expected * 5 {
