@@ -22,6 +22,7 @@ use model::params::Sampling;
 use serde::{Deserialize, Serialize};
 
 use crate::error::TwinError;
+use crate::margins::LoopSpec;
 use crate::rng::Rng;
 use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
 use crate::sim::{self, SimSetup};
@@ -37,7 +38,7 @@ pub mod tune;
 
 pub use merge::merge;
 pub use outputs::write_outputs;
-pub use report::{Distribution, MAX_RUNS_PER_PROCESS, Report, VerdictRules, distribution, report, shard_indices, shard_len};
+pub use report::{Distribution, LoopMargins, MAX_RUNS_PER_PROCESS, Report, VerdictRules, distribution, report, shard_indices, shard_len};
 pub use runner::{Progress, run_indices};
 pub use sweep::{SweepRow, sweep_q};
 
@@ -70,6 +71,22 @@ impl Campaign {
     /// Run `index`, from its scenario to its record.
     pub fn run_one(&self, index: u64) -> Result<RunRecord, TwinError> {
         run_one(&self.rig, &self.scenario(index)?, index, self.firmware.as_deref())
+    }
+
+    /// The nominal loop the margins are computed for, and the plant it
+    /// runs on: the controller as every run flashes it (the nominal rig's
+    /// constants, K, the gains file's balancing additions, the seed's
+    /// estimator), at the nominal period and latency, on the rig as
+    /// measured (what the runs are sampled about).
+    pub fn loop_spec(&self) -> Result<(Rig, LoopSpec), TwinError> {
+        let h = self.rig.hardware.as_ref().ok_or_else(|| TwinError::Input(format!("rig '{}': the margins need the hardware profile (rig.toml)", self.rig.id)))?;
+        let period_s = self.limits.control_period_s.unwrap_or(h.control.period_s.value);
+        let latency_s = nominal_latency_s(h.control.latency_s.value, self.swing_up.is_some(), &self.balance);
+        let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
+        self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
+        let plant = self.rig.as_measured()?;
+        let spec = LoopSpec::of_controller(&plant, &config, period_s, latency_s);
+        Ok((plant, spec))
     }
 
     /// A PIL campaign validates the gains a firmware was built with: it
@@ -254,6 +271,14 @@ pub struct RunRecord {
     pub steady_rms_theta_rad: Option<f64>,
 }
 
+/// The sample-to-PWM latency the firmware has: the rig's, or a swing-up
+/// firmware's longer lead, or as early as a balancing filter was designed
+/// for (the same rule as `sim::setup`'s default latency).
+fn nominal_latency_s(rig_latency_s: f64, swings_up: bool, balance: &controllers::design::BalanceParams) -> f64 {
+    let latency_s = if swings_up { rig_latency_s.max(crate::sim::swing_up_lead_s()) } else { rig_latency_s };
+    balance.observer.as_ref().map_or(latency_s, |o| latency_s.max(o.latency_s))
+}
+
 /// The scenario of run `index`: everything drawn from (seed, index).
 pub fn sample_scenario(
     rig: &Rig,
@@ -310,11 +335,7 @@ pub fn sample_scenario(
     let nominal_period = lim.control_period_s.unwrap_or(h.control.period_s.value);
     let period_tol = h.control.period_s.tol * nominal_period / h.control.period_s.value;
     let period = nominal_period + rng.uniform(-period_tol, period_tol);
-    // A swing-up firmware samples at its own lead: the same spread about it.
-    let nominal_latency = if swing_up.is_some() { h.control.latency_s.value.max(crate::sim::swing_up_lead_s()) } else { h.control.latency_s.value };
-    // A balancing filter's firmware samples as early as the filter was
-    // designed for (the same rule as `sim::setup`'s default latency).
-    let nominal_latency = balance.observer.as_ref().map_or(nominal_latency, |o| nominal_latency.max(o.latency_s));
+    let nominal_latency = nominal_latency_s(h.control.latency_s.value, swing_up.is_some(), balance);
     let latency = (nominal_latency + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
     // A swing-up starts about hanging (θ = π from upright); the draws are
     // the same as a balance run's, in the same order.

@@ -8,7 +8,19 @@ use serde::{Deserialize, Serialize};
 
 use super::cross_check::{self, CrossCheck, CrossCheckRun};
 use super::{Campaign, CampaignLimits, CampaignPlant, RunRecord};
-use crate::margins::{LoopSpec, Margins, margins};
+use crate::margins::{Drive, LoopSpec, Margins, margins};
+
+/// The complete loop's margins at the two places it can be broken.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LoopMargins {
+    /// At the controller's force, applied as decided.
+    pub force: Margins,
+    /// At the motor's input: the firmware's back-EMF compensation on its
+    /// velocity estimate and the rotor's inertia included (absent without
+    /// a motor model).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor: Option<Margins>,
+}
 
 /// Percentiles of one metric over the runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,7 +89,16 @@ pub struct Report {
     pub passed: u64,
     pub failed: u64,
     pub pass_rate: f64,
+    /// The margins the verdict judges: K on the per-axis estimator at the
+    /// controller's force, on the nominal rig at its latency (the loop as
+    /// it was judged before the complete model below).
     pub margins: Margins,
+    /// The complete flashed loop (`twin::margins`: the filter, integral and
+    /// feed-forward included, a filter build's earlier sample, the rig as
+    /// measured): at the controller's force and at the DC motor's input.
+    /// Reported, not judged yet (docs/validate.md says why).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loop_margins: Option<LoopMargins>,
     pub distributions: BTreeMap<String, Distribution>,
     pub kill_reasons: BTreeMap<String, u64>,
     pub safe_to_flash: bool,
@@ -132,13 +153,19 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     let failed = records.len() as u64 - passed;
     let pass_rate = if records.is_empty() { 0.0 } else { passed as f64 / records.len() as f64 };
     let h = rig.hardware.as_ref();
-    let spec = LoopSpec {
+    let judged = LoopSpec::state_feedback(
         k,
-        period_s: campaign.limits.control_period_s.or(h.map(|h| h.control.period_s.value)).unwrap_or(0.002),
-        latency_s: h.map_or(0.0, |h| h.control.latency_s.value),
-        velocity_window: h.map_or(10, |h| h.control.velocity_window_samples.value as usize),
-    };
-    let mg = margins(rig, &spec);
+        campaign.limits.control_period_s.or(h.map(|h| h.control.period_s.value)).unwrap_or(0.002),
+        h.map_or(0.0, |h| h.control.latency_s.value),
+        h.map_or(10, |h| h.control.velocity_window_samples.value as usize),
+    );
+    let mg = margins(rig, &judged);
+    // Every run builds the same configuration, so a failure here has
+    // already failed the runs; the block is then left out.
+    let loop_margins = campaign.loop_spec().ok().map(|(plant, spec)| LoopMargins {
+        force: margins(&plant, &spec.at_force()),
+        motor: matches!(spec.drive, Drive::Motor { .. }).then(|| margins(&plant, &spec)),
+    });
     let mut distributions = BTreeMap::new();
     let col = |f: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().filter_map(f).collect::<Vec<f64>>();
     distributions.insert("settle_time_s".to_string(), distribution(&col(&|r| r.settle_time_s), 20));
@@ -201,6 +228,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         failed,
         pass_rate,
         margins: mg,
+        loop_margins,
         distributions,
         kill_reasons,
         safe_to_flash: reasons.is_empty(),

@@ -12,6 +12,7 @@ use controllers::design::{GainsChoice, resolve_gains};
 use super::RigArgs;
 use crate::campaign::cross_check::CrossCheck;
 use crate::campaign::{self, Campaign, CampaignLimits, CampaignPlant, Progress, Report, SweepRow, VerdictRules};
+use crate::margins::Margins;
 use crate::error::TwinError;
 
 #[derive(Args, Debug)]
@@ -241,13 +242,33 @@ fn print_cross_check(x: &CrossCheck) {
     }
 }
 
+fn print_margins(m: &Margins) {
+    if m.stable {
+        println!(
+            "    gain margin {} / {} (stable for input gains in [{}, {}])",
+            m.gain_margin_lower_db.map_or("—".to_string(), |d| format!("{d:+.2} dB")),
+            m.gain_margin_upper_db.map_or("+∞ dB".to_string(), |d| format!("{d:+.2} dB")),
+            m.gain_lower.map_or("0".to_string(), |g| format!("{g:.3}")),
+            m.gain_upper.map_or("∞".to_string(), |g| format!("{g:.3}")),
+        );
+        println!(
+            "    phase margin {} at {}; delay margin {}",
+            m.phase_margin_deg.map_or("—".to_string(), |p| format!("{p:.1}°")),
+            m.phase_crossover_rad_s.map_or("—".to_string(), |w| format!("{w:.2} rad/s")),
+            m.delay_margin_s.map_or("—".to_string(), |d| format!("{:.2} ms", d * 1e3)),
+        );
+    } else {
+        println!("    UNSTABLE: spectral radius {:.4}", m.spectral_radius);
+    }
+}
+
 pub(crate) fn print_report(r: &Report) {
     println!("validation of K = [{}] ({}) on rig {}", r.k.map(|v| format!("{v:.6}")).join(", "), r.gains_source, r.rig);
     if !r.balance.is_empty() {
         let b = &r.balance;
         let names: Vec<&str> = [(b.observer.is_some(), "the Kalman filter"), (b.integral.is_some(), "integral action"), (b.dead_band.is_some(), "the dead-band feed-forward")]
             .into_iter().filter_map(|(on, n)| on.then_some(n)).collect();
-        println!("  every run balances with {} (the margins below are the loop without them)", names.join(", "));
+        println!("  every run balances with {} (the judged margins below are the loop without them; the complete loop's follow them)", names.join(", "));
     }
     if let Some(f) = &r.firmware {
         println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
@@ -270,24 +291,16 @@ pub(crate) fn print_report(r: &Report) {
     for (name, d) in &r.distributions {
         println!("  {:<22} {:>10} {:>10} {:>10} {:>10} {:>10} {:>6}", name, f(d.min), f(d.p05), f(d.p50), f(d.p95), f(d.max), d.count);
     }
-    let m = &r.margins;
-    println!("  sampled-data loop at the plant input (nominal rig, its period, latency and estimator):");
-    if m.stable {
-        println!(
-            "    gain margin {} / {} (stable for input gains in [{}, {}])",
-            m.gain_margin_lower_db.map_or("—".to_string(), |d| format!("{d:+.2} dB")),
-            m.gain_margin_upper_db.map_or("+∞ dB".to_string(), |d| format!("{d:+.2} dB")),
-            m.gain_lower.map_or("0".to_string(), |g| format!("{g:.3}")),
-            m.gain_upper.map_or("∞".to_string(), |g| format!("{g:.3}")),
-        );
-        println!(
-            "    phase margin {} at {}; delay margin {}",
-            m.phase_margin_deg.map_or("—".to_string(), |p| format!("{p:.1}°")),
-            m.phase_crossover_rad_s.map_or("—".to_string(), |w| format!("{w:.2} rad/s")),
-            m.delay_margin_s.map_or("—".to_string(), |d| format!("{:.2} ms", d * 1e3)),
-        );
-    } else {
-        println!("    UNSTABLE: spectral radius {:.4}", m.spectral_radius);
+    println!("  sampled-data loop at the plant input (K on the per-axis estimator, nominal rig, its period and latency; judged):");
+    print_margins(&r.margins);
+    if let Some(l) = &r.loop_margins {
+        println!("  the complete flashed loop (estimator, filter, integral, feed-forward; rig as measured; reported, not judged yet):");
+        println!("   at the controller's force:");
+        print_margins(&l.force);
+        if let Some(m) = &l.motor {
+            println!("   at the motor's input (back-EMF compensation on the estimated velocity, rotor inertia):");
+            print_margins(m);
+        }
     }
     if let Some(x) = &r.cross_check {
         print_cross_check(x);

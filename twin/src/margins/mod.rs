@@ -3,26 +3,172 @@
 //! The loop modelled is the firmware's, not an idealised state feedback: the
 //! plant linearised about the upright and discretised with a zero-order hold
 //! at the control period, the sampling-to-PWM latency as an input delay
-//! (whole samples plus a fraction), and the controller as it runs — the LQR
-//! law on the measured positions and on velocities from the seed's backward
-//! difference over the last `window` samples. With G(z) the transfer from
-//! the plant input u to the controller's command v, the loop is closed by
-//! u = v; a gain k or a phase e^(−jφ) inserted there measures the margins.
+//! (whole samples plus a fraction), and the controller as it runs
+//! ([`LoopSpec::of_controller`] reads it off the very configuration that is
+//! flashed): the law on the estimator it has (the backward difference, the
+//! tracking filter or the balancing Kalman filter with its disturbance
+//! state), the integral action, the dead-band feed-forward inside its band,
+//! and the actuator's inverse on the estimated cart velocity against a DC
+//! motor whose back-EMF and rotor inertia the plant has. With G(z) the
+//! transfer from the plant input u to the controller's command v, the loop
+//! is closed by u = v; a gain k or a phase e^(−jφ) inserted there measures
+//! the margins (`loop_model` builds G).
+//!
+//! Left out, because they are not linear: the duty's truncation and cap, the
+//! force limit, Coulomb friction, the integral's clamp and conditional
+//! integration. The feed-forward counts at its small-signal slope
+//! (1 + offset/band): the quiet balance lives inside the band; a request
+//! beyond it sees the loop without that extra gain, a factor
+//! 1/(1 + offset/band) lower, which [`Margins::gain_lower`] must admit.
+//! The motor's inductance is left out too (its L/R is far below the
+//! period on the rigs here).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use model::linear::{self, Equilibrium};
+use controllers::ControllerConfig;
 use model::Rig;
 
+mod loop_model;
+
+use loop_model::Loop;
+
+/// How the controller estimates the state it feeds back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Estimation {
+    /// The true velocities (an ideal estimator, for reference).
+    TrueState,
+    /// The seed's backward difference over the last `samples` samples.
+    BackwardDifference { samples: usize },
+    /// The α-β-γ tracking filter on each encoder.
+    Tracking { alpha: f64, beta: f64, gamma: f64 },
+    /// The balancing Kalman filter (`controllers::observer`).
+    Observer(ObserverModel),
+}
+
+/// The balancing filter's matrices (`controllers::ObserverGains`, in f64).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverModel {
+    pub phi: [[f64; 3]; 4],
+    pub gamma_new: [f64; 4],
+    pub gamma_old: [f64; 4],
+    pub correction: [[f64; 2]; 5],
+}
+
+/// Integral action: F += −k_i·z, z += T·x each sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegralModel {
+    pub k_i: f64,
+    pub period_s: f64,
+}
+
+/// The dead-band feed-forward (`controllers::compensation`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeadBandModel {
+    pub offset_n: f64,
+    pub coulomb_n: f64,
+    pub per_band_n: f64,
+}
+
+/// What is between the controller's force and the cart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drive {
+    /// The force is applied as decided (a bare URDF, no motor).
+    Force,
+    /// The firmware's inverse to a duty, a DC motor on the cart. u is in
+    /// newtons: the force the duty gives at standstill.
+    Motor {
+        /// The firmware's inverse: duty = F·duty_per_n − ẋ̂·duty_per_m_s.
+        duty_per_n: f64,
+        duty_per_m_s: f64,
+        /// The filter's model of the force a duty gave (its forward model).
+        force_per_duty_n: f64,
+        force_per_m_s: f64,
+        /// The plant: N at standstill per duty count (the rig's motor and
+        /// supply), the back-EMF's drag and the rotor's reflected inertia.
+        u_per_duty_n: f64,
+        back_emf_n_s_m: f64,
+        reflected_kg: f64,
+    },
+}
+
 /// What the margins are computed for.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopSpec {
+    /// F = −K·(θ, θ̇, x, ẋ).
     pub k: [f64; 4],
     pub period_s: f64,
     pub latency_s: f64,
-    /// Samples of the backward-difference velocity estimate (the seed's 10);
-    /// 0 means the controller sees the true velocities.
-    pub velocity_window: usize,
+    pub estimation: Estimation,
+    pub integral: Option<IntegralModel>,
+    pub dead_band: Option<DeadBandModel>,
+    pub drive: Drive,
+}
+
+impl LoopSpec {
+    /// State feedback through a force actuator with the seed's backward
+    /// difference over `samples` (0: the true velocities).
+    pub fn state_feedback(k: [f64; 4], period_s: f64, latency_s: f64, samples: usize) -> Self {
+        let estimation = if samples >= 2 { Estimation::BackwardDifference { samples } } else { Estimation::TrueState };
+        Self { k, period_s, latency_s, estimation, integral: None, dead_band: None, drive: Drive::Force }
+    }
+
+    /// The same loop with the controller's force applied as decided: the
+    /// loop the gains were designed for, without the motor's back-EMF
+    /// compensation and rotor inertia.
+    pub fn at_force(self) -> Self {
+        Self { drive: Drive::Force, ..self }
+    }
+
+    /// The loop of `config` as flashed, sampled every `period_s` with
+    /// `latency_s` from the sample to the PWM, on `plant` (the rig as it
+    /// is believed to be: its motor, its masses). The balancing filter, when
+    /// there is one, replaces the per-axis estimator while balancing, as on
+    /// the firmware.
+    pub fn of_controller(plant: &Rig, config: &ControllerConfig, period_s: f64, latency_s: f64) -> Self {
+        let f = |v: f32| f64::from(v);
+        let estimation = match (&config.balance.observer, config.velocity_estimator) {
+            (Some(o), _) => Estimation::Observer(ObserverModel {
+                phi: o.phi.map(|r| r.map(f)),
+                gamma_new: o.gamma_new.map(f),
+                gamma_old: o.gamma_old.map(f),
+                correction: o.correction.map(|r| r.map(f)),
+            }),
+            (None, controllers::VelocityEstimatorKind::BackwardDifference { samples }) => Estimation::BackwardDifference { samples: usize::from(samples) },
+            (None, controllers::VelocityEstimatorKind::Tracking(g)) => Estimation::Tracking { alpha: f(g.alpha), beta: f(g.beta), gamma: f(g.gamma) },
+        };
+        let integral = config.balance.integral.map(|i| IntegralModel { k_i: f(i.k_i), period_s: f(i.period_s) });
+        let dead_band = config.balance.dead_band.map(|d| DeadBandModel { offset_n: f(d.offset_n), coulomb_n: f(d.coulomb_n), per_band_n: f(d.per_band_n) });
+        let drive = match plant.hardware.as_ref() {
+            Some(h) => {
+                let scales = controllers::actuator::ActuatorScales::new(config);
+                let (g, kt, ke, r_ohm, r_m) = (
+                    h.transmission.gear_ratio.value,
+                    h.motor.torque_constant_n_m_a.value,
+                    h.motor.back_emf_v_s_rad.value,
+                    h.motor.resistance_ohm.value,
+                    h.transmission.pulley_radius_m.value,
+                );
+                let volts_per_duty = if config.pwm_max > 0 { h.supply.voltage_v.value / f64::from(config.pwm_max) } else { 0.0 };
+                // The filter's forward model, or the exact inverse of the
+                // inverse when there is no filter (it is then unused).
+                let (force_per_duty_n, force_per_m_s) = match &config.balance.observer {
+                    Some(o) => (f(o.force_per_duty_n), f(o.force_per_m_s)),
+                    None => (1.0 / f(scales.duty_per_n), f(scales.duty_per_m_s) / f(scales.duty_per_n)),
+                };
+                Drive::Motor {
+                    duty_per_n: f(scales.duty_per_n),
+                    duty_per_m_s: f(scales.duty_per_m_s),
+                    force_per_duty_n,
+                    force_per_m_s,
+                    u_per_duty_n: g * kt / (r_ohm * r_m) * volts_per_duty,
+                    back_emf_n_s_m: g * g * kt * ke / (r_ohm * r_m * r_m),
+                    reflected_kg: h.motor.rotor_inertia_kg_m2.value * g * g / (r_m * r_m),
+                }
+            }
+            None => Drive::Force,
+        };
+        Self { k: config.gains.k.map(f), period_s, latency_s, estimation, integral, dead_band, drive }
+    }
 }
 
 /// Gain, phase and delay margins at the plant input.
@@ -44,97 +190,6 @@ pub struct Margins {
     pub phase_crossover_rad_s: Option<f64>,
     /// Smallest extra input delay that destabilises, s.
     pub delay_margin_s: Option<f64>,
-}
-
-/// The discrete loop: state-space of G(z) = C (zI − A)^-1 B from u to v.
-struct Loop {
-    a: DMatrix<f64>,
-    b: DVector<f64>,
-    c: DMatrix<f64>,
-}
-
-fn block_exp(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = a.nrows();
-    let mut m = DMatrix::zeros(n + 1, n + 1);
-    m.view_mut((0, 0), (n, n)).copy_from(&(a * tau));
-    m.view_mut((0, n), (n, 1)).copy_from(&(b * tau));
-    let e = m.exp();
-    (e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, 1)).into_owned())
-}
-
-fn build_loop(rig: &Rig, spec: &LoopSpec) -> Loop {
-    let lin = linear::linearise(&rig.plant(), Equilibrium::Upright);
-    let a_c = DMatrix::from_fn(4, 4, |r, c| lin.a[(r, c)]);
-    let b_c = DMatrix::from_fn(4, 1, |r, _| lin.b[r]);
-    let t = spec.period_s;
-    let whole = (spec.latency_s / t).floor() as usize;
-    let frac = spec.latency_s - whole as f64 * t;
-    // Over one period the input is the command of `whole + 1` samples ago
-    // until `frac`, then the one of `whole` samples ago.
-    let (phi, _) = block_exp(&a_c, &b_c, t);
-    let (e_rest, g_rest) = block_exp(&a_c, &b_c, t - frac);
-    let (_, g_frac) = block_exp(&a_c, &b_c, frac);
-    let gamma_late = &e_rest * &g_frac; // acts with the older command
-    let gamma_now = g_rest; // acts with the newer command
-    // State: plant x (4), past inputs u_{k-1} .. u_{k-whole-1} (whole + 1),
-    // past θ and x samples for the backward difference (2·(w − 1)).
-    let nu = whole + 1;
-    let w = spec.velocity_window;
-    let nh = if w >= 2 { w - 1 } else { 0 };
-    let n = 4 + nu + 2 * nh;
-    let mut a = DMatrix::zeros(n, n);
-    let mut b = DVector::zeros(n);
-    a.view_mut((0, 0), (4, 4)).copy_from(&phi);
-    // The command applied this period: u_{k-whole} (newer) and u_{k-whole-1} (older).
-    let newer = |b: &mut DVector<f64>, a: &mut DMatrix<f64>| {
-        if whole == 0 {
-            for r in 0..4 {
-                b[r] += gamma_now[(r, 0)];
-            }
-        } else {
-            for r in 0..4 {
-                a[(r, 4 + whole - 1)] += gamma_now[(r, 0)];
-            }
-        }
-    };
-    newer(&mut b, &mut a);
-    for r in 0..4 {
-        a[(r, 4 + whole)] += gamma_late[(r, 0)];
-    }
-    // Input shift register: slot 0 gets u_k, slot i gets slot i−1.
-    b[4] += 1.0;
-    for i in 1..nu {
-        a[(4 + i, 4 + i - 1)] = 1.0;
-    }
-    // Position history: slot 0 of each gets the current position, then shifts.
-    let th0 = 4 + nu;
-    let x0 = th0 + nh;
-    for i in 0..nh {
-        if i == 0 {
-            a[(th0, 0)] = 1.0;
-            a[(x0, 2)] = 1.0;
-        } else {
-            a[(th0 + i, th0 + i - 1)] = 1.0;
-            a[(x0 + i, x0 + i - 1)] = 1.0;
-        }
-    }
-    // The controller's command v = −K·(θ, θ̇_est, x, ẋ_est).
-    let mut c = DMatrix::zeros(1, n);
-    let k = spec.k;
-    c[(0, 0)] -= k[0];
-    c[(0, 2)] -= k[2];
-    if nh > 0 {
-        // θ̇_est = (θ_k − θ_{k−(w−1)}) / ((w − 1)·T).
-        let span = nh as f64 * t;
-        c[(0, 0)] -= k[1] / span;
-        c[(0, th0 + nh - 1)] += k[1] / span;
-        c[(0, 2)] -= k[3] / span;
-        c[(0, x0 + nh - 1)] += k[3] / span;
-    } else {
-        c[(0, 1)] -= k[1];
-        c[(0, 3)] -= k[3];
-    }
-    Loop { a, b, c }
 }
 
 fn spectral_radius(m: &DMatrix<f64>) -> f64 {
@@ -173,14 +228,13 @@ fn gain_edge(l: &Loop, mut inside: f64, mut outside: f64) -> f64 {
     inside
 }
 
-pub fn margins(rig: &Rig, spec: &LoopSpec) -> Margins {
-    let l = build_loop(rig, spec);
-    let rho = closed(&l, 1.0);
-    let stable = rho < 1.0;
-    if !stable {
-        return Margins {
-            stable,
-            spectral_radius: rho,
+impl Margins {
+    /// No loop to analyse: not known stable, no margins, spectral radius 0
+    /// (JSON has no NaN; the verdict says why).
+    pub fn unknown() -> Self {
+        Margins {
+            stable: false,
+            spectral_radius: 0.0,
             gain_lower: None,
             gain_upper: None,
             gain_margin_lower_db: None,
@@ -188,7 +242,23 @@ pub fn margins(rig: &Rig, spec: &LoopSpec) -> Margins {
             phase_margin_deg: None,
             phase_crossover_rad_s: None,
             delay_margin_s: None,
-        };
+        }
+    }
+}
+
+/// The largest closed-loop eigenvalue magnitude of `spec`'s loop on `rig`
+/// with the plant input scaled by `gain` (< 1: stable).
+pub fn spectral_radius_at_gain(rig: &Rig, spec: &LoopSpec, gain: f64) -> f64 {
+    closed(&loop_model::build(rig, spec), gain)
+}
+
+/// The margins of `spec`'s loop on `rig`'s plant.
+pub fn margins(rig: &Rig, spec: &LoopSpec) -> Margins {
+    let l = loop_model::build(rig, spec);
+    let rho = closed(&l, 1.0);
+    let stable = rho < 1.0;
+    if !stable {
+        return Margins { spectral_radius: rho, ..Margins::unknown() };
     }
     // Gain range: step outward by factors of 1.05 until unstable, then bisect.
     let mut lower = None;
@@ -260,3 +330,4 @@ pub fn margins(rig: &Rig, spec: &LoopSpec) -> Margins {
         delay_margin_s: dm,
     }
 }
+
