@@ -103,10 +103,13 @@ fn run(u: &mut Unstructured) -> Result<()> {
             stream.extend_from_slice(&buf[..n]);
         } else {
             let mut r = record(u)?;
-            // The sequence moves on (gaps allowed): a step back is refused
-            // by the reader, by design.
+            // The sequence and the time move on (gaps and jumps allowed): a
+            // step back in seq, or a record at the previous one's instant
+            // (a damaged line whose CRC held), is skipped by the reader, by
+            // design (serial-log's stream.rs).
             if let Some(p) = sent.last() {
                 r.seq = p.seq.wrapping_add(1 + u32::from(u.arbitrary::<u8>()?));
+                r.t_us = p.t_us.wrapping_add(1 + u32::from(u.arbitrary::<u16>()?));
             }
             let n = encode_record(&r, &mut buf).expect("a record fits 128 bytes");
             assert!(n <= MAX_RECORD_LEN, "record of {n} bytes > MAX_RECORD_LEN");
