@@ -43,7 +43,7 @@ fn block_exp(a: &DMatrix<f64>, b: &DMatrix<f64>, tau: f64) -> (DMatrix<f64>, DMa
 /// a DC motor, u is the force the motor gives at standstill and the
 /// back-EMF takes its share at speed; the rotor adds its reflected inertia
 /// to the cart.
-pub(super) fn plant_continuous(rig: &Rig, drive: &Drive) -> (DMatrix<f64>, DMatrix<f64>) {
+fn plant_continuous(rig: &Rig, drive: &Drive) -> (DMatrix<f64>, DMatrix<f64>) {
     let mut p = rig.plant();
     let mut back_emf_n_s_m = 0.0;
     if let Drive::Motor { reflected_kg, back_emf_n_s_m: b, .. } = drive {
@@ -57,20 +57,6 @@ pub(super) fn plant_continuous(rig: &Rig, drive: &Drive) -> (DMatrix<f64>, DMatr
         a[(r, 3)] -= b[(r, 0)] * back_emf_n_s_m;
     }
     (a, b)
-}
-
-/// Where each group of states sits in ξ.
-struct Layout {
-    /// u_{k−1}, …, u_{k−whole−1}.
-    inputs: usize,
-    /// θ_{k−1}, …, θ_{k−span} then the same for x (backward difference).
-    history: usize,
-    /// (position, velocity, acceleration) of θ's filter, then x's.
-    tracking: usize,
-    /// The balancing filter's prior (θ, θ̇, x, ẋ, d) and its last force.
-    prior: usize,
-    integral: usize,
-    n: usize,
 }
 
 fn unit(n: usize, i: usize) -> DVector<f64> {
@@ -105,13 +91,16 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
         at += k;
         i
     };
+    // Where each group of states sits in ξ: u_{k−1} … u_{k−whole−1};
+    // θ_{k−1} … θ_{k−span} then x's (backward difference); (position,
+    // velocity, acceleration) of θ's tracking filter then x's; the balancing
+    // filter's prior (θ, θ̇, x, ẋ, d) and its last force; the integral.
     let inputs = take(nu);
     let history = take(2 * span);
     let tracking_at = take(if tracking { 6 } else { 0 });
     let prior = take(if observer { 6 } else { 0 });
     let integral = take(usize::from(spec.integral.is_some()));
-    let l = Layout { inputs, history, tracking: tracking_at, prior, integral, n: at };
-    let n = l.n;
+    let n = at;
     let e = |i: usize| unit(n, i);
 
     let mut a = DMatrix::zeros(n, n);
@@ -128,13 +117,13 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
         if whole == 0 {
             b[r] += gamma_now[(r, 0)];
         } else {
-            a[(r, l.inputs + whole - 1)] += gamma_now[(r, 0)];
+            a[(r, inputs + whole - 1)] += gamma_now[(r, 0)];
         }
-        a[(r, l.inputs + whole)] += gamma_late[(r, 0)];
+        a[(r, inputs + whole)] += gamma_late[(r, 0)];
     }
-    b[l.inputs] = 1.0;
+    b[inputs] = 1.0;
     for i in 1..nu {
-        a[(l.inputs + i, l.inputs + i - 1)] = 1.0;
+        a[(inputs + i, inputs + i - 1)] = 1.0;
     }
 
     // What the encoders give this sample.
@@ -147,10 +136,10 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
         Estimation::TrueState | Estimation::Observer(_) => (e(1), e(3)),
         Estimation::BackwardDifference { .. } => {
             let per_s = 1.0 / (span as f64 * t);
-            let oldest = |axis: usize| e(l.history + axis * span + span - 1);
+            let oldest = |axis: usize| e(history + axis * span + span - 1);
             for axis in 0..2 {
                 let here = if axis == 0 { &theta } else { &x };
-                let h = l.history + axis * span;
+                let h = history + axis * span;
                 set_row(&mut a, h, here);
                 for i in 1..span {
                     a[(h + i, h + i - 1)] = 1.0;
@@ -162,7 +151,7 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
             let mut velocity = Vec::new();
             for axis in 0..2 {
                 let measured = if axis == 0 { &theta } else { &x };
-                let s = l.tracking + 3 * axis;
+                let s = tracking_at + 3 * axis;
                 let (p, v, acc) = (e(s), e(s + 1), e(s + 2));
                 let predicted_p = &p + &v * t + &acc * (0.5 * t * t);
                 let predicted_v = &v + &acc * t;
@@ -183,7 +172,7 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
             // Without a disturbance state its row of M is zero and d̂ stays
             // 0: leave it out (in ξ it would be a dead integrator at z = 1).
             let has_disturbance = o.correction[4] != [0.0, 0.0];
-            let p = |i: usize| e(l.prior + i);
+            let p = |i: usize| e(prior + i);
             let innovation_theta = &theta - p(0);
             let innovation_x = &x - p(2);
             let corrected: Vec<DVector<f64>> =
@@ -203,11 +192,11 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
         request -= d;
     }
     if let Some(i) = &spec.integral {
-        request -= e(l.integral) * i.k_i;
+        request -= e(integral) * i.k_i;
         // z += T·(x − x_ref), on the measured x.
-        let mut next = e(l.integral);
+        let mut next = e(integral);
         next += &x * i.period_s;
-        set_row(&mut a, l.integral, &next);
+        set_row(&mut a, integral, &next);
     }
     // Inside its band the feed-forward is a ramp: more gain on small
     // requests (`controllers::compensation`).
@@ -216,17 +205,24 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
         None => (request.clone(), DVector::zeros(n)),
     };
     let x_dot_used = &estimate[3];
-    let (command, told) = match &spec.drive {
-        Drive::Force => (force.clone(), &force - &friction),
-        Drive::Motor { duty_per_n, duty_per_m_s, force_per_duty_n, force_per_m_s, u_per_duty_n, .. } => {
+    let (command, duty) = match &spec.drive {
+        Drive::Force => (force.clone(), None),
+        Drive::Motor { duty_per_n, duty_per_m_s, u_per_duty_n, .. } => {
             let duty = &force * *duty_per_n - x_dot_used * *duty_per_m_s;
-            let applied = &duty * *force_per_duty_n + x_dot_used * *force_per_m_s;
-            (&duty * *u_per_duty_n, applied - &friction)
+            (&duty * *u_per_duty_n, Some(duty))
         }
     };
     if let Estimation::Observer(o) = &spec.estimation {
+        // What the filter is told: the force its forward model gives the
+        // duty (the force itself without a motor), less the friction the
+        // feed-forward pays.
+        let applied = match &duty {
+            Some(duty) => duty * o.force_per_duty_n + x_dot_used * o.force_per_m_s,
+            None => force.clone(),
+        };
+        let told = applied - &friction;
         // The prior for the next sample (`Observer::predict`).
-        let last = e(l.prior + 5);
+        let last = e(prior + 5);
         let d = disturbance.clone().unwrap_or_else(|| DVector::zeros(n));
         for i in 0..4 {
             let mut next = &estimate[0] * o.phi[i][0] + &estimate[1] * o.phi[i][1] + &estimate[3] * o.phi[i][2];
@@ -234,10 +230,10 @@ pub(super) fn build(rig: &Rig, spec: &LoopSpec) -> Loop {
                 next += &estimate[2];
             }
             next += &last * o.gamma_old[i] + &told * o.gamma_new[i] + &d * (o.gamma_old[i] + o.gamma_new[i]);
-            set_row(&mut a, l.prior + i, &next);
+            set_row(&mut a, prior + i, &next);
         }
-        set_row(&mut a, l.prior + 4, &d);
-        set_row(&mut a, l.prior + 5, &told);
+        set_row(&mut a, prior + 4, &d);
+        set_row(&mut a, prior + 5, &told);
     }
     Loop { a, b, c: DMatrix::from_row_slice(1, n, command.as_slice()) }
 }

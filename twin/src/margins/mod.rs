@@ -52,6 +52,10 @@ pub struct ObserverModel {
     pub gamma_new: [f64; 4],
     pub gamma_old: [f64; 4],
     pub correction: [[f64; 2]; 5],
+    /// The filter's forward model of the force a duty gave:
+    /// F = duty·force_per_duty_n + ẋ̂·force_per_m_s.
+    pub force_per_duty_n: f64,
+    pub force_per_m_s: f64,
 }
 
 /// Integral action: F += −k_i·z, z += T·x each sample.
@@ -80,9 +84,6 @@ pub enum Drive {
         /// The firmware's inverse: duty = F·duty_per_n − ẋ̂·duty_per_m_s.
         duty_per_n: f64,
         duty_per_m_s: f64,
-        /// The filter's model of the force a duty gave (its forward model).
-        force_per_duty_n: f64,
-        force_per_m_s: f64,
         /// The plant: N at standstill per duty count (the rig's motor and
         /// supply), the back-EMF's drag and the rotor's reflected inertia.
         u_per_duty_n: f64,
@@ -132,6 +133,8 @@ impl LoopSpec {
                 gamma_new: o.gamma_new.map(f),
                 gamma_old: o.gamma_old.map(f),
                 correction: o.correction.map(|r| r.map(f)),
+                force_per_duty_n: f(o.force_per_duty_n),
+                force_per_m_s: f(o.force_per_m_s),
             }),
             (None, controllers::VelocityEstimatorKind::BackwardDifference { samples }) => Estimation::BackwardDifference { samples: usize::from(samples) },
             (None, controllers::VelocityEstimatorKind::Tracking(g)) => Estimation::Tracking { alpha: f(g.alpha), beta: f(g.beta), gamma: f(g.gamma) },
@@ -149,17 +152,9 @@ impl LoopSpec {
                     h.transmission.pulley_radius_m.value,
                 );
                 let volts_per_duty = if config.pwm_max > 0 { h.supply.voltage_v.value / f64::from(config.pwm_max) } else { 0.0 };
-                // The filter's forward model, or the exact inverse of the
-                // inverse when there is no filter (it is then unused).
-                let (force_per_duty_n, force_per_m_s) = match &config.balance.observer {
-                    Some(o) => (f(o.force_per_duty_n), f(o.force_per_m_s)),
-                    None => (1.0 / f(scales.duty_per_n), f(scales.duty_per_m_s) / f(scales.duty_per_n)),
-                };
                 Drive::Motor {
                     duty_per_n: f(scales.duty_per_n),
                     duty_per_m_s: f(scales.duty_per_m_s),
-                    force_per_duty_n,
-                    force_per_m_s,
                     u_per_duty_n: g * kt / (r_ohm * r_m) * volts_per_duty,
                     back_emf_n_s_m: g * g * kt * ke / (r_ohm * r_m * r_m),
                     reflected_kg: h.motor.rotor_inertia_kg_m2.value * g * g / (r_m * r_m),
@@ -229,12 +224,11 @@ fn gain_edge(l: &Loop, mut inside: f64, mut outside: f64) -> f64 {
 }
 
 impl Margins {
-    /// No loop to analyse: not known stable, no margins, spectral radius 0
-    /// (JSON has no NaN; the verdict says why).
-    pub fn unknown() -> Self {
+    /// An unstable loop's: its spectral radius and no margins.
+    fn unstable(spectral_radius: f64) -> Self {
         Margins {
             stable: false,
-            spectral_radius: 0.0,
+            spectral_radius,
             gain_lower: None,
             gain_upper: None,
             gain_margin_lower_db: None,
@@ -258,7 +252,7 @@ pub fn margins(rig: &Rig, spec: &LoopSpec) -> Margins {
     let rho = closed(&l, 1.0);
     let stable = rho < 1.0;
     if !stable {
-        return Margins { spectral_radius: rho, ..Margins::unknown() };
+        return Margins::unstable(rho);
     }
     // Gain range: step outward by factors of 1.05 until unstable, then bisect.
     let mut lower = None;
