@@ -121,6 +121,17 @@ typedef struct avrsim {
 	uint16_t static_end; /* first data address above .data + .bss */
 	uint64_t wake_at; /* cycle of the armed wake timer, 0 = none */
 	int patched_mode14; /* timers whose WGM mode 14 entry was corrected */
+
+	/* Optional profile, per flash word: the cycles spent in the instruction
+	 * starting there (an interrupt's entry counts on the instruction it
+	 * follows) and how often it was executed. NULL until enabled. */
+	uint64_t *prof_cycles;
+	uint64_t *prof_visits;
+	uint32_t prof_words;
+	/* The gate: counting starts when the core reaches byte address prof_on
+	 * and stops when it reaches prof_off (both UINT32_MAX: always on). */
+	uint32_t prof_on, prof_off;
+	int prof_active;
 } avrsim_t;
 
 /* ---- logging: keep simavr errors on stderr, drop the chatter ---- */
@@ -439,6 +450,8 @@ void avrsim_free(avrsim_t *s)
 {
 	if (!s)
 		return;
+	free(s->prof_cycles);
+	free(s->prof_visits);
 	if (s->avr) {
 		if (!s->terminated)
 			avr_terminate(s->avr);
@@ -582,7 +595,21 @@ int avrsim_run_until(avrsim_t *s, uint64_t target, const avrsim_edge_t *edges, s
 			uint64_t next = (ei < n && edges[ei].cycle < target) ? edges[ei].cycle : target;
 			arm_wake(s, next);
 		}
-		avr_run(avr);
+		if (s->prof_cycles) {
+			uint32_t word = avr->pc >> 1;
+			uint64_t before = avr->cycle;
+			if (avr->pc == s->prof_on)
+				s->prof_active = 1;
+			else if (avr->pc == s->prof_off)
+				s->prof_active = 0;
+			avr_run(avr);
+			if (s->prof_active && word < s->prof_words) {
+				s->prof_cycles[word] += avr->cycle - before;
+				s->prof_visits[word] += 1;
+			}
+		} else {
+			avr_run(avr);
+		}
 		if (s->terminated) {
 			st = state_of(s);
 			break;
@@ -724,4 +751,39 @@ int avrsim_timer_period(avrsim_t *s, uint8_t port, uint8_t bit, uint64_t *start,
 		}
 	}
 	return -1;
+}
+
+/* Starts (or restarts from zero) the per-instruction profile over the whole
+ * flash, counting between the core reaching on_pc and reaching off_pc (byte
+ * addresses; on_pc = UINT32_MAX counts everything). Returns the number of words profiled, 0 when out of memory. */
+uint32_t avrsim_profile_start(avrsim_t *s, uint32_t on_pc, uint32_t off_pc)
+{
+	s->prof_on = on_pc;
+	s->prof_off = off_pc;
+	s->prof_active = on_pc == UINT32_MAX;
+	uint32_t words = (s->avr->flashend + 1) / 2;
+	free(s->prof_cycles);
+	free(s->prof_visits);
+	s->prof_cycles = calloc(words, sizeof(uint64_t));
+	s->prof_visits = calloc(words, sizeof(uint64_t));
+	if (!s->prof_cycles || !s->prof_visits) {
+		free(s->prof_cycles);
+		free(s->prof_visits);
+		s->prof_cycles = s->prof_visits = NULL;
+		s->prof_words = 0;
+		return 0;
+	}
+	s->prof_words = words;
+	return words;
+}
+
+/* Copies up to `max` words of the profile; returns how many it has. */
+uint32_t avrsim_profile_read(const avrsim_t *s, uint64_t *cycles, uint64_t *visits, uint32_t max)
+{
+	uint32_t n = s->prof_words < max ? s->prof_words : max;
+	if (n && s->prof_cycles) {
+		memcpy(cycles, s->prof_cycles, n * sizeof(uint64_t));
+		memcpy(visits, s->prof_visits, n * sizeof(uint64_t));
+	}
+	return s->prof_words;
 }

@@ -161,6 +161,8 @@ pub enum AvrError {
     NoSuchPin(Pin),
     /// Too many watched pins (the shim keeps at most 32).
     TooManyWatches,
+    /// The profile's counters (16 bytes per flash word) could not be allocated.
+    Profile,
 }
 
 impl fmt::Display for AvrError {
@@ -174,6 +176,7 @@ impl fmt::Display for AvrError {
             AvrError::BadFrequency(h) => write!(f, "bad clock frequency {h} Hz"),
             AvrError::NoSuchPin(p) => write!(f, "this MCU has no pin {p}"),
             AvrError::TooManyWatches => f.write_str("too many watched pins (at most 32)"),
+            AvrError::Profile => f.write_str("out of memory for the profile's counters"),
         }
     }
 }
@@ -392,8 +395,55 @@ impl Avr {
         self.raw.timer_period(pin.port, pin.bit).map(|(start_cycle, period_cycles)| TimerPeriod { start_cycle, period_cycles })
     }
 
+    /// Starts counting, from zero, the cycles spent in and the executions
+    /// of every instruction (by the flash word it starts at) in the runs
+    /// that follow. An interrupt's entry counts on the instruction before
+    /// it. Costs the simulation about two memory writes per instruction.
+    pub fn start_profile(&mut self) -> Result<(), AvrError> {
+        // No instruction starts at u32::MAX: the gate stays open.
+        self.start_profile_between(u32::MAX, u32::MAX)
+    }
+
+    /// [`Avr::start_profile`], counting only from each time the core reaches
+    /// byte address `on` until it reaches `off` (e.g. the first and the last
+    /// instruction of a loop's step): interrupts taken inside count, the
+    /// rest of the program does not. `on` = `u32::MAX` opens the gate at once.
+    pub fn start_profile_between(&mut self, on: u32, off: u32) -> Result<(), AvrError> {
+        if self.raw.profile_start(on, off) == 0 { Err(AvrError::Profile) } else { Ok(()) }
+    }
+
+    /// The profile since [`Avr::start_profile`] (empty when it never ran).
+    pub fn profile(&self) -> Profile {
+        let (cycles, visits) = self.raw.profile_read();
+        Profile { cycles, visits }
+    }
+
     fn check_pin(&self, pin: Pin) -> Result<(), AvrError> {
         if self.raw.has_pin(pin.port, pin.bit) { Ok(()) } else { Err(AvrError::NoSuchPin(pin)) }
+    }
+}
+
+/// Cycles and executions per flash word (index = byte address / 2).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Profile {
+    pub cycles: Vec<u64>,
+    pub visits: Vec<u64>,
+}
+
+impl Profile {
+    /// Cycles spent in instructions starting at byte addresses `start..end`.
+    pub fn cycles_in(&self, start: u32, end: u32) -> u64 {
+        let (a, b) = ((start / 2) as usize, (end.div_ceil(2) as usize).min(self.cycles.len()));
+        if a >= b { 0 } else { self.cycles[a..b].iter().sum() }
+    }
+
+    /// How often the instruction at byte address `addr` ran.
+    pub fn visits_at(&self, addr: u32) -> u64 {
+        self.visits.get((addr / 2) as usize).copied().unwrap_or(0)
+    }
+
+    pub fn total_cycles(&self) -> u64 {
+        self.cycles.iter().sum()
     }
 }
 

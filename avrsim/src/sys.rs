@@ -68,6 +68,8 @@ mod imp {
         fn avrsim_eint_count(s: *const c_void) -> usize;
         fn avrsim_eint_stats(s: *const c_void, i: usize, out: *mut CEintStats) -> c_int;
         fn avrsim_timer_period(s: *mut c_void, port: u8, bit: u8, start: *mut u64, cycles: *mut u64) -> c_int;
+        fn avrsim_profile_start(s: *mut c_void, on_pc: u32, off_pc: u32) -> u32;
+        fn avrsim_profile_read(s: *const c_void, cycles: *mut u64, visits: *mut u64, max: u32) -> u32;
     }
 
     /// Owns one `avrsim_t`. Every call goes through `&mut self` or `&self`;
@@ -166,6 +168,18 @@ mod imp {
             let (mut start, mut cycles) = (0u64, 0u64);
             (unsafe { avrsim_timer_period(self.p(), port, bit, &mut start, &mut cycles) } == 0).then_some((start, cycles))
         }
+        /// Words profiled from now on (0: out of memory).
+        pub fn profile_start(&mut self, on_pc: u32, off_pc: u32) -> u32 {
+            unsafe { avrsim_profile_start(self.p(), on_pc, off_pc) }
+        }
+        /// (cycles, visits) per flash word; empty when never started.
+        pub fn profile_read(&self) -> (Vec<u64>, Vec<u64>) {
+            let n = unsafe { avrsim_profile_read(self.p(), std::ptr::null_mut(), std::ptr::null_mut(), 0) };
+            let (mut cycles, mut visits) = (vec![0u64; n as usize], vec![0u64; n as usize]);
+            // SAFETY: both buffers hold n words, the count passed.
+            unsafe { avrsim_profile_read(self.p(), cycles.as_mut_ptr(), visits.as_mut_ptr(), n) };
+            (cycles, visits)
+        }
     }
 
     impl Drop for Raw {
@@ -240,6 +254,12 @@ mod imp {
             match self.0 {}
         }
         pub fn timer_period(&self, _port: u8, _bit: u8) -> Option<(u64, u64)> {
+            match self.0 {}
+        }
+        pub fn profile_start(&mut self, _on_pc: u32, _off_pc: u32) -> u32 {
+            match self.0 {}
+        }
+        pub fn profile_read(&self) -> (Vec<u64>, Vec<u64>) {
             match self.0 {}
         }
     }

@@ -289,3 +289,39 @@ fn the_stack_high_water_mark_is_the_depth_the_firmware_reached() {
     assert_eq!(after.free_bytes() + after.peak_bytes(), after.ram_end - after.static_end);
 }
 
+
+#[test]
+fn the_profile_counts_every_cycle_and_each_interrupt_entry() {
+    let Some(mut avr) = load("pil") else { return };
+    assert!(avr.profile().cycles.is_empty(), "no profile before it is started");
+    avr.run_until(50_000, &[]);
+    avr.start_profile().unwrap();
+    let from = avr.cycle();
+    let edges: Vec<PinEdge> =
+        (0..50u64).map(|i| PinEdge { cycle: 100_000 + i * 800, pin: Pin::PD2, high: i % 2 == 1 }).collect();
+    assert_eq!(avr.run_until(150_000, &edges), RunState::Running);
+    let p = avr.profile();
+    assert_eq!(p.cycles.len(), 32 * 1024 / 2, "one counter per flash word of the ATmega328P");
+    assert_eq!(p.total_cycles(), avr.cycle() - from, "every cycle run is on some instruction");
+    // INT0's vector (byte address 4, a jump to the handler) runs once per
+    // serviced edge, and nothing else jumps there.
+    assert_eq!(p.visits_at(0x0004), 50);
+    assert!(p.cycles_in(0x0004, 0x0008) >= 50 * 3, "a jmp takes 3 cycles");
+    // Started again, it counts from zero.
+    avr.start_profile().unwrap();
+    avr.run_until(160_000, &[]);
+    assert_eq!(avr.profile().visits_at(0x0004), 0);
+}
+
+#[test]
+fn a_gated_profile_counts_from_the_gate_on() {
+    let Some(mut avr) = load("pil") else { return };
+    // On at INT0's vector, never off: nothing counts before the first edge.
+    avr.start_profile_between(0x0004, u32::MAX).unwrap();
+    let edges: Vec<PinEdge> = (0..4u64).map(|i| PinEdge { cycle: 100_000 + i * 800, pin: Pin::PD2, high: i % 2 == 1 }).collect();
+    avr.run_until(150_000, &edges);
+    let p = avr.profile();
+    let counted = p.total_cycles();
+    assert!((150_000 - 100_000 - 25..=150_000 - 100_000 + 4).contains(&counted), "{counted} cycles counted");
+    assert_eq!(p.visits_at(0x0004), 4);
+}
