@@ -10,8 +10,9 @@
 #   encode  : `sim,bench-running,bench-encode-cycles`  the same, with each
 #                                   record's step_cycles carrying the previous
 #                                   record's encoding; held to ENCODE_MAX_CYCLES
-#                                   (default 1700: the 1 669 measured after
-#                                   the encoder's rewrite, docs/firmware.md)
+#                                   (default 1500, Step 13's budget; 1 376
+#                                   measured with the CRC table in flash,
+#                                   docs/firmware.md)
 # Each halts by itself after FIRMWARE_SIM_CYCLES control cycles (default 1500
 # = 3 s of simulated time): motor off, UART drained, sleep with interrupts
 # disabled, which ends simavr. A wall-clock timeout (SIMAVR_TIMEOUT_S, default
@@ -66,7 +67,7 @@ for name in homing running encode; do
   case $name in
     homing) want=(--mode H) ;;
     running) want=(--mode R) ;;
-    encode) want=(--mode R --max-cycles "${ENCODE_MAX_CYCLES:-1700}") ;;
+    encode) want=(--mode R --max-cycles "${ENCODE_MAX_CYCLES:-1500}") ;;
   esac
   if ! "$check" "$out/$name.log" --min-records $((cycles - 5)) "${want[@]}"; then
     status=1

@@ -4,6 +4,8 @@
 //! from `libm` and no `mul_add`, so the host and the ATmega328P compute the
 //! same bits. Host-only gain design lives behind the `design` feature.
 #![cfg_attr(not(feature = "std"), no_std)]
+// Reading the CRC table from the AVR's flash takes one `lpm` (telemetry::crc_table).
+#![cfg_attr(target_arch = "avr", feature(asm_experimental_arch))]
 
 #[cfg(feature = "design")]
 pub mod design;

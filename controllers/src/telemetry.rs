@@ -18,6 +18,7 @@
 //! need 32-bit divisions), signed ones with a leading `-`. Header numbers are
 //! decimal: the header is written once.
 
+pub mod crc_table;
 mod record_line;
 
 use crate::firmware::GainsHash;
@@ -49,7 +50,8 @@ pub const EVENT_KILLED: u8 = b'K';
 pub struct Record {
     /// Control-cycle counter since reset; counts every cycle, sent or not.
     pub seq: u32,
-    /// micros() at the sample (wraps after 71.6 min).
+    /// The sample's time stamp in µs, the `now_us` its step was given (wraps
+    /// after 71.6 min).
     pub t_us: u32,
     /// The supervisor's mode after the step.
     pub mode: Mode,
@@ -116,18 +118,13 @@ pub fn crc8(bytes: &[u8]) -> u8 {
     crc
 }
 
-/// One byte into the CRC, without a table or a bit loop. The register
-/// after eight shifts is x·z⁸ mod P for x = crc ^ byte, and with
-/// P = z⁸ + z² + z + 1 that is linear in x: (x ^ x>>6 ^ x>>7) times
-/// (z² + z + 1), i.e. v ^ v<<1 ^ v<<2 in eight bits. About 19 single-cycle
-/// instructions on the AVR, no memory access, against two table lookups for
-/// the nibble method it replaces; checked against the bitwise definition for every
-/// register and byte (controllers/tests/telemetry_encode.rs).
+/// One byte into the CRC: the register after x = crc ^ byte
+/// ([`crc_table::register_after`]: a table in flash on the AVR, the linear
+/// form on the host; the same function, checked for every register and
+/// byte in controllers/tests/telemetry_encode.rs).
 #[inline(always)]
 pub fn crc8_update(crc: u8, byte: u8) -> u8 {
-    let x = crc ^ byte;
-    let v = x ^ (x >> 6) ^ (x >> 7);
-    v ^ (v << 1) ^ (v << 2)
+    crc_table::register_after(crc ^ byte)
 }
 
 /// One-character mode code of a record. Lower case: killed, with the reason.

@@ -165,18 +165,21 @@ fn mode_codes_round_trip() {
     }
 }
 
-#[test]
-fn the_nibble_crc_matches_the_bitwise_definition() {
-    fn bitwise(bytes: &[u8]) -> u8 {
-        let mut crc = 0u8;
-        for &b in bytes {
-            crc ^= b;
-            for _ in 0..8 {
-                crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
-            }
+/// CRC-8/SMBUS by its definition, eight conditional shifts a byte: the
+/// tests' own reference, independent of the crate's.
+fn bitwise(bytes: &[u8]) -> u8 {
+    let mut crc = 0u8;
+    for &b in bytes {
+        crc ^= b;
+        for _ in 0..8 {
+            crc = if crc & 0x80 != 0 { (crc << 1) ^ 0x07 } else { crc << 1 };
         }
-        crc
     }
+    crc
+}
+
+#[test]
+fn the_crc_matches_the_bitwise_definition() {
     for b in 0..=255u8 {
         assert_eq!(crc8(&[b]), bitwise(&[b]));
         assert_eq!(crc8(&[b, 0x5a, b ^ 0xff]), bitwise(&[b, 0x5a, b ^ 0xff]));
@@ -187,17 +190,30 @@ fn the_nibble_crc_matches_the_bitwise_definition() {
 
 #[test]
 fn the_crc_update_is_the_bitwise_step_for_every_register_and_byte() {
-    // The table-free update (a linear map of crc ^ byte) against eight
+    // The host's update (a linear map of crc ^ byte) against eight
     // conditional shifts, over all 65 536 pairs.
+    // (From register 0 the one byte crc ^ byte leaves the same register.)
     for crc in 0..=255u8 {
         for byte in 0..=255u8 {
-            let mut r = crc ^ byte;
-            for _ in 0..8 {
-                r = if r & 0x80 != 0 { (r << 1) ^ 0x07 } else { r << 1 };
-            }
+            let r = bitwise(&[crc ^ byte]);
             assert_eq!(telemetry::crc8_update(crc, byte), r, "crc {crc:#04x}, byte {byte:#04x}");
         }
     }
+}
+
+#[test]
+fn the_firmware_s_crc_table_is_the_bitwise_step() {
+    // The table the AVR reads from flash, built at compile time, entry by
+    // entry against the test's own eight conditional shifts and the host's
+    // linear form.
+    let table = telemetry::crc_table::table();
+    for x in 0..=255u8 {
+        let r = bitwise(&[x]);
+        assert_eq!(table[x as usize], r, "entry {x:#04x}");
+        assert_eq!(telemetry::crc_table::register_after(x), r, "the linear form at {x:#04x}");
+    }
+    // CRC-8/SMBUS's published check value: "123456789" → 0xF4.
+    assert_eq!(telemetry::crc8(b"123456789"), 0xf4);
 }
 
 /// The record line as docs/serial-log.md defines it, written with the
