@@ -133,7 +133,8 @@ impl Controller {
         &self.supervisor
     }
 
-    /// One control period. `now_us` is the caller's micros() (it may wrap).
+    /// One control period. `now_us` is the sample's time stamp in µs (it may
+    /// wrap): the firmware's tick instant, the twin's clock at the sample.
     pub fn step(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
         self.finish_step();
         let config = &self.config;

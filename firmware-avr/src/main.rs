@@ -1,7 +1,7 @@
 //! Cart-pole firmware for the Arduino Uno (ATmega328P at 16 MHz).
 //!
 //! Hardware edges only, one module per peripheral: [`timer`] (Timer1: the
-//! PWM, the control tick, micros()), [`encoders`] (INT0/INT1 and the limit
+//! PWM, the control tick and its time stamp), [`encoders`] (INT0/INT1 and the limit
 //! switch), [`uart`] (the telemetry ring). Everything that decides
 //! anything (supervisor, estimators, LQR, force → duty, the telemetry line
 //! format) comes from the shared `controllers` crate, the wiring and clock
@@ -134,14 +134,14 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
     let mut encode_cycles: u16 = 0;
     let mut line = [0u8; if MAX_RECORD_LEN > MAX_EVENT_LEN { MAX_RECORD_LEN } else { MAX_EVENT_LEN }];
     loop {
-        timer::wait_tick();
+        // The sample's time stamp is its tick's instant (timer::wait_tick).
+        let now_us = timer::wait_tick();
 
         let start = timer::count();
         #[cfg(not(feature = "bench-running"))]
         let inputs = encoders::read();
         #[cfg(feature = "bench-running")]
         let inputs = encoders::read_bench(seq);
-        let now_us = timer::micros();
         let out = controller.step(inputs, now_us);
         timer::set_duty(out.duty);
         #[cfg(not(any(feature = "bench-loop-cycles", feature = "bench-encode-cycles")))]

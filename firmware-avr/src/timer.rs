@@ -1,10 +1,11 @@
 //! Timer1 does all the timing. It counts CPU cycles in fast PWM mode 14
 //! with TOP = one control period (2 ms = 32 000 cycles): its output OC1A
 //! (D9) is the motor PWM at the control rate; its compare B interrupt,
-//! LATENCY_US before the period ends, is the control tick (it only raises
-//! a flag); its overflow interrupt advances micros() and applies the
-//! direction at the same period boundary at which the hardware loads the
-//! new duty; TCNT1 itself gives micros() to 1/16 µs and the step's cycles.
+//! LATENCY_US before the period ends, is the control tick (it stamps the
+//! tick's instant and raises a flag); its overflow interrupt advances the
+//! period's start and applies the direction at the same period boundary at
+//! which the hardware loads the new duty; TCNT1 itself gives the step's
+//! cycles.
 
 use avr_device::atmega328p::{PORTB, TC1};
 use avr_device::interrupt;
@@ -41,7 +42,13 @@ const _: () = assert!(SAMPLE_COMPARE < TIMER1_TOP);
 
 /// Raised by TIMER1_COMPB, cleared by the main loop.
 static TICK: Shared<bool> = Shared::new(false);
-/// micros() at the start of the current Timer1 period (TIMER1_OVF).
+/// The last tick's instant in µs since Timer1 started (wrapping), written
+/// by TIMER1_COMPB: the time stamp of the sample taken at that tick.
+static TICK_US: Shared<u32> = Shared::new(0);
+/// The tick's offset into its period, µs (TCNT1/16 at TCNT1 = SAMPLE_COMPARE,
+/// rounded down as an Arduino micros() would read it).
+const SAMPLE_US: u32 = (SAMPLE_COMPARE >> 4) as u32;
+/// µs since Timer1 started, at the start of the current period (TIMER1_OVF).
 static PERIOD_START_US: Shared<u32> = Shared::new(0);
 /// Direction level the overflow handler puts on D8 at the period boundary.
 static PENDING_DIR_HIGH: Shared<bool> = Shared::new(false);
@@ -96,9 +103,15 @@ pub fn start(tc1: &TC1) {
     tc1.tccr1b().write(|w| w.wgm1().set(0b11).cs1().direct());
 }
 
-// The control tick: raises the flag, nothing else.
+// The control tick: its instant and the flag. The instant is the
+// period's start plus the compare's offset, a whole number of periods from
+// the last one: reading micros() in the loop instead put the encoders'
+// and the UART's interrupts into the stamp (±8 µs), which made the
+// backward difference's span change from step to step, and each change
+// cost the step a division (docs/firmware.md, "Where the step's cycles go").
 #[avr_device::interrupt(atmega328p)]
 fn TIMER1_COMPB() {
+    TICK_US.set(PERIOD_START_US.get().wrapping_add(SAMPLE_US));
     TICK.set(true);
 }
 
@@ -111,29 +124,19 @@ fn TIMER1_OVF() {
     connect_oc1a(&tc1(), PENDING_PWM_ON.get());
 }
 
-/// Waits for the next control tick and takes it.
-pub fn wait_tick() {
+/// Waits for the next control tick, takes it and returns its instant in µs
+/// since Timer1 started (wrapping after 2³² µs like Arduino's micros()).
+pub fn wait_tick() -> u32 {
     while !TICK.get() {}
     TICK.set(false);
+    // The handler writes the stamp once a period, so it is not changing
+    // now; the critical section is the Shared protocol for multi-byte reads.
+    interrupt::free(|_| TICK_US.get())
 }
 
 /// Timer1's count now.
 pub fn count() -> u16 {
     tc1().tcnt1().read().bits()
-}
-
-/// micros(): wraps after 2^32 µs like Arduino's.
-pub fn micros() -> u32 {
-    interrupt::free(|_| {
-        let tc1 = tc1();
-        let mut start = PERIOD_START_US.get();
-        let count = tc1.tcnt1().read().bits();
-        // The counter wrapped but the overflow handler has not run yet.
-        if tc1.tifr1().read().tov1().bit_is_set() && count < TIMER1_TOP / 2 {
-            start = start.wrapping_add(PERIOD_US);
-        }
-        start.wrapping_add((count >> 4) as u32)
-    })
 }
 
 /// Timer1 cycles since `start` (valid below one period).

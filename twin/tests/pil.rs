@@ -67,8 +67,9 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
     assert_eq!(p.pwm_periods_off, 0, "worst {} cycles", p.pwm_high_error_max_cycles);
     // The pins follow a continuous motion: no edge pair inside one ISR latency.
     assert_eq!(p.missed_encoder_edges, 0, "cart {}, pendulum {}", p.missed_cart_edges, p.missed_pendulum_edges);
-    // Sample instants: the compare-B tick, a few cycles of ISR and loop wake-up.
-    assert!(p.sample_jitter_max_us <= 20, "{}", p.sample_jitter_max_us);
+    // Sample time stamps: the compare-B tick's instant, stamped by its
+    // handler, so exactly one period apart whatever the interrupts did.
+    assert_eq!(p.sample_jitter_max_us, 0);
     let (_, sil_trace) = run_traced(&SimSetup { pwm: PwmModel::Pulses, ..sil.clone() });
     let a = agreement::agreement(&pil_trace, &sil_trace, "sil-pulses");
     assert!(a.within_tolerance, "{a:?}");
