@@ -80,13 +80,19 @@ impl Campaign {
     /// measured (what the runs are sampled about).
     pub fn loop_spec(&self) -> Result<(Rig, LoopSpec), TwinError> {
         let h = self.rig.hardware.as_ref().ok_or_else(|| TwinError::Input(format!("rig '{}': the margins need the hardware profile (rig.toml)", self.rig.id)))?;
-        let period_s = self.limits.control_period_s.unwrap_or(h.control.period_s.value);
+        let period_s = self.nominal_period_s();
         let latency_s = nominal_latency_s(h.control.latency_s.value, self.swing_up.is_some(), &self.balance);
         let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
         self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
         let plant = self.rig.as_measured()?;
         let spec = LoopSpec::of_controller(&plant, &config, period_s, latency_s);
         Ok((plant, spec))
+    }
+
+    /// The control period the margins are judged at: the campaign's
+    /// override, else the rig's, else the seed's 2 ms.
+    pub fn nominal_period_s(&self) -> f64 {
+        self.limits.control_period_s.or(self.rig.hardware.as_ref().map(|h| h.control.period_s.value)).unwrap_or(0.002)
     }
 
     /// A PIL campaign validates the gains a firmware was built with: it

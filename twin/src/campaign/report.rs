@@ -155,7 +155,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     let h = rig.hardware.as_ref();
     let judged = LoopSpec::state_feedback(
         k,
-        campaign.limits.control_period_s.or(h.map(|h| h.control.period_s.value)).unwrap_or(0.002),
+        campaign.nominal_period_s(),
         h.map_or(0.0, |h| h.control.latency_s.value),
         h.map_or(10, |h| h.control.velocity_window_samples.value as usize),
     );
