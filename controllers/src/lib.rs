@@ -14,6 +14,7 @@ pub mod actuator;
 pub mod compensation;
 pub mod config;
 pub mod controller;
+pub mod counts_law;
 pub mod encoder;
 pub mod estimator;
 pub mod fbits;

@@ -1,0 +1,327 @@
+//! The balancing law in integer arithmetic: LQR state feedback, the force
+//! limit and force → duty computed from encoder counts with i32 products.
+//!
+//! Why: on the ATmega328P one f32 multiply or add costs ≈ 100–130 cycles
+//! and the float law (positions, backward differences, K·state, force →
+//! duty) is ≈ 2 450 of the ≈ 3 740 cycles of a RUNNING step (measured with
+//! avrsim's profiler, docs/firmware.md), while an i32 multiply is ≈ 28.
+//! The builder's law stays f32 operation for operation (its golden tests
+//! reproduce what the builder saw); this is the second form for designs
+//! that ask for it.
+//!
+//! The model. With p the pendulum's signed counts from upright, c the
+//! cart's from its zero, Δp and Δc their changes over the backward
+//! difference's window of n periods T, rθ and rx the radians and metres per
+//! count, the float law is
+//!
+//! F = −(kθ·p·rθ + kθ̇·Δp·rθ/(nT) + kx·(x₀ + c·rx − x_ref) + kẋ·Δc·rx/(nT)),
+//! duty = trunc(clamp(clamp(F, ±F_lim)·d_F − (Δc·rx/(nT))·d_v, ±cap)),
+//!
+//! and every constant factor folds into one integer gain in units of
+//! 2⁻¹⁶ duty counts ([`CountsLaw::fold`]). The cart's term is re-centred on
+//! the count nearest the set-point ([`CartBias`]) so the large offset after
+//! homing does not cancel against a large product. The window is whole
+//! periods: the firmware stamps each sample with its tick's instant, so its
+//! span is n·T exactly, and the law needs no time stamp at all. Right
+//! after a refill the window holds k < n intervals; the velocity terms are
+//! then scaled by n/k in i64 (a handful of steps per catch).
+//!
+//! Overflow: the fold proves from the kill rules (|θ| ≤ kill angle, |x| ≤
+//! the track's kill limit while balancing) that no i32 sum can overflow,
+//! and refuses the design when it cannot. The step clamps its inputs to the
+//! same bounds, so no input, however wrong, can overflow: outside them the
+//! supervisor has already killed the run.
+
+use crate::config::{ControllerConfig, VelocityEstimatorKind};
+use crate::encoder::{m_per_count, rad_per_count};
+
+/// Fraction bits of the law's fixed-point duty.
+pub const DUTY_FRACTION_BITS: u32 = 16;
+const ONE: f64 = (1u32 << DUTY_FRACTION_BITS) as f64;
+/// The largest window the backward difference keeps (its ring's size − 1).
+const MAX_WINDOW_INTERVALS: u8 = 9;
+
+/// The law's gains folded into per-count integers (units 2⁻¹⁶ duty), and
+/// the input bounds its overflow proof covers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CountsLaw {
+    /// Per pendulum count from upright: −kθ·rθ·d_F.
+    pub per_theta_count: i32,
+    /// Per pendulum count moved over the full window: −kθ̇·rθ/(nT)·d_F.
+    pub per_theta_window_count: i32,
+    /// Per cart count from the re-centred zero: −kx·rx·d_F.
+    pub per_x_count: i32,
+    /// Per cart count moved over the full window: −kẋ·rx/(nT)·d_F.
+    pub per_x_window_count: i32,
+    /// The back-EMF term of force → duty, per cart count over the full
+    /// window: (rx/(nT))·d_v; subtracted after the force limit.
+    pub back_emf_per_x_window_count: i32,
+    /// The force limit as fixed-point duty: F_lim·d_F.
+    pub force_limit: i32,
+    /// The duty cap (counts).
+    pub duty_cap: i16,
+    /// n: the window's intervals (samples − 1).
+    pub window_intervals: u8,
+    /// Bounds of p, Δp, c − centre and Δc the proof covers; the step
+    /// clamps its inputs to them.
+    pub theta_counts_max: i32,
+    pub theta_window_counts_max: i32,
+    pub x_counts_max: i32,
+    pub x_window_counts_max: i32,
+    /// −kx·d_F (per metre, not folded with rx): [`CartBias`] needs it once
+    /// per zero change.
+    per_x_m: f32,
+    /// 1/rx and rx, for [`CartBias`].
+    counts_per_m: f32,
+    m_per_count: f32,
+    x_ref_m: f32,
+}
+
+/// Why a configuration has no integer form.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CountsFoldError {
+    /// The law needs the backward difference's whole-period window.
+    NotBackwardDifference,
+    /// A per-count scale, the period, the cart mass, the actuator gain or
+    /// the supply is zero, negative or not finite.
+    BadScales,
+    /// The largest |sum| the kill rules allow, in 2⁻¹⁶ duty, is over i32.
+    Overflow { worst: f64 },
+    /// A folded gain rounds to more than i32.
+    GainTooLarge,
+}
+
+impl core::fmt::Display for CountsFoldError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotBackwardDifference => write!(f, "the integer law needs `estimator = \"backward_difference\"`"),
+            Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
+            Self::Overflow { worst } => write!(
+                f,
+                "the design's gains are too large for the integer law on this rig: the kill rules allow sums up to {worst:.3e} × 2⁻¹⁶ duty, over i32's 2.147e9"
+            ),
+            Self::GainTooLarge => write!(f, "a folded gain is over i32"),
+        }
+    }
+}
+
+/// Round half away from zero, in a `const fn`.
+const fn round_i64(v: f64) -> i64 {
+    if v < 0.0 { (v - 0.5) as i64 } else { (v + 0.5) as i64 }
+}
+
+const fn abs_f64(v: f64) -> f64 {
+    if v < 0.0 { -v } else { v }
+}
+
+/// ⌈v⌉ for v ≥ 0, as i32 (saturating; the proof then refuses).
+const fn ceil_i32(v: f64) -> i32 {
+    let t = v as i64;
+    let c = if (t as f64) < v { t + 1 } else { t };
+    if c > i32::MAX as i64 { i32::MAX } else { c as i32 }
+}
+
+const fn gain(v: f64) -> Result<i32, CountsFoldError> {
+    let r = round_i64(v);
+    if r > i32::MAX as i64 || r < -(i32::MAX as i64) { Err(CountsFoldError::GainTooLarge) } else { Ok(r as i32) }
+}
+
+macro_rules! tri {
+    ($e:expr) => {
+        match $e {
+            Ok(v) => v,
+            Err(e) => return Err(e),
+        }
+    };
+}
+
+impl CountsLaw {
+    /// Folds `config`'s gains, scales and limits (f64 products of its f32
+    /// values, each rounded once), and proves the sums fit an i32.
+    pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
+        let samples = match config.velocity_estimator {
+            VelocityEstimatorKind::BackwardDifference { samples } => samples,
+            VelocityEstimatorKind::Tracking(_) => return Err(CountsFoldError::NotBackwardDifference),
+        };
+        // The estimator's own clamp of its window (BackwardDifference::with_samples).
+        let n = if samples < 2 { 1 } else if samples - 1 > MAX_WINDOW_INTERVALS { MAX_WINDOW_INTERVALS } else { samples - 1 };
+        let r_theta = rad_per_count(&config.pendulum_encoder) as f64;
+        let r_x = m_per_count(&config.cart_encoder, config.pulley_radius_m) as f64;
+        let period_s = config.control_period_s as f64;
+        let mass = config.cart_mass_kg as f64;
+        let c_gain = config.actuator_c_m_s2_per_v as f64;
+        let supply = config.supply_v as f64;
+        let all_positive = r_theta > 0.0 && r_x > 0.0 && period_s > 0.0 && mass > 0.0 && c_gain > 0.0 && supply > 0.0;
+        // `x < ∞` is false for NaN as well.
+        let all_finite = r_theta < f64::INFINITY && r_x < f64::INFINITY && period_s < f64::INFINITY && mass < f64::INFINITY && c_gain < f64::INFINITY && supply < f64::INFINITY;
+        if !all_positive || !all_finite || config.pwm_max <= 0 {
+            return Err(CountsFoldError::BadScales);
+        }
+        let duty_per_volt = config.pwm_max as f64 / supply;
+        let duty_per_n = duty_per_volt / c_gain / mass;
+        let duty_per_m_s = duty_per_volt / c_gain * config.actuator_d_per_s as f64;
+        let window_s = n as f64 * period_s;
+        let [k_theta, k_theta_dot, k_x, k_x_dot] = config.gains.k;
+        let (k_theta, k_theta_dot, k_x, k_x_dot) = (k_theta as f64, k_theta_dot as f64, k_x as f64, k_x_dot as f64);
+
+        let per_theta_count = tri!(gain(-k_theta * r_theta * duty_per_n * ONE));
+        let per_theta_window_count = tri!(gain(-k_theta_dot * r_theta / window_s * duty_per_n * ONE));
+        let per_x_count = tri!(gain(-k_x * r_x * duty_per_n * ONE));
+        let per_x_window_count = tri!(gain(-k_x_dot * r_x / window_s * duty_per_n * ONE));
+        let back_emf_per_x_window_count = tri!(gain(r_x / window_s * duty_per_m_s * ONE));
+        let limit_n = config.force_limit_n as f64;
+        if !(limit_n >= 0.0) {
+            return Err(CountsFoldError::BadScales);
+        }
+        let force_limit = tri!(gain(limit_n * duty_per_n * ONE));
+        let duty_cap = crate::actuator::effective_duty_cap(config);
+
+        // While balancing, |θ| ≤ the kill angle and |x| ≤ the track's kill
+        // limit at every sample in the window (a zero change refills it).
+        let theta_counts_max = ceil_i32(config.kill_angle_rad as f64 / r_theta) + 1;
+        let track_m = config.track_kill_m() as f64;
+        let x_ref = config.gains.x_ref_m as f64;
+        let x_counts_max = ceil_i32((track_m + abs_f64(x_ref)) / r_x) + 1;
+        let x_window_counts_max = ceil_i32(2.0 * track_m / r_x) + 1;
+        let theta_window_counts_max = 2 * theta_counts_max;
+        let bias_max = abs_f64(k_x) * r_x * duty_per_n * ONE + 1.0;
+        let stage_one = abs_f64(per_theta_count as f64) * theta_counts_max as f64
+            + abs_f64(per_theta_window_count as f64) * theta_window_counts_max as f64
+            + abs_f64(per_x_count as f64) * x_counts_max as f64
+            + abs_f64(per_x_window_count as f64) * x_window_counts_max as f64
+            + bias_max;
+        let stage_two = force_limit as f64 + abs_f64(back_emf_per_x_window_count as f64) * x_window_counts_max as f64;
+        let worst = if stage_one > stage_two { stage_one } else { stage_two };
+        if !(worst < i32::MAX as f64) {
+            return Err(CountsFoldError::Overflow { worst });
+        }
+        Ok(Self {
+            per_theta_count,
+            per_theta_window_count,
+            per_x_count,
+            per_x_window_count,
+            back_emf_per_x_window_count,
+            force_limit,
+            duty_cap,
+            window_intervals: n,
+            theta_counts_max,
+            theta_window_counts_max,
+            x_counts_max,
+            x_window_counts_max,
+            per_x_m: (-k_x * duty_per_n * ONE) as f32,
+            counts_per_m: (1.0 / r_x) as f32,
+            m_per_count: r_x as f32,
+            x_ref_m: x_ref as f32,
+        })
+    }
+
+    /// The cart's constant term for a cart zero whose position is
+    /// `offset_m` (0 before homing, +half-travel after): computed once per
+    /// zero change, in f32.
+    pub fn cart_bias(&self, offset_m: f32) -> CartBias {
+        // The count nearest the set-point, and the part of a count left over.
+        let from_zero = (self.x_ref_m - offset_m) * self.counts_per_m;
+        let centre_counts = libm::roundf(from_zero) as i32;
+        let residual_m = offset_m + centre_counts as f32 * self.m_per_count - self.x_ref_m;
+        CartBias { centre_counts, bias: libm::roundf(self.per_x_m * residual_m) as i32 }
+    }
+
+    /// The signed duty for one step. `theta_counts` and `x_counts` are the
+    /// signed counts from the pendulum's upright zero and the cart's zero;
+    /// `d_theta`, `d_x` their changes over `intervals` periods of the window
+    /// ([`CountsWindow::update`]; 0 right after a refill).
+    pub fn duty(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8) -> i16 {
+        let p = clamp(theta_counts, self.theta_counts_max);
+        let dp = clamp(d_theta, self.theta_window_counts_max);
+        let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
+        let dc = clamp(d_x, self.x_window_counts_max);
+        let position = self.per_theta_count * p + self.per_x_count * c + bias.bias;
+        let velocity = self.per_theta_window_count * dp + self.per_x_window_count * dc;
+        let back_emf = self.back_emf_per_x_window_count * dc;
+        let n = self.window_intervals;
+        let (velocity, back_emf) = if intervals >= n || intervals == 0 {
+            (velocity, back_emf)
+        } else {
+            // k < n intervals since a refill: the differences span k·T.
+            (scale_window(velocity, n, intervals), scale_window(back_emf, n, intervals))
+        };
+        let force = clamp(position.saturating_add(velocity), self.force_limit);
+        let cap = (self.duty_cap as i32) << DUTY_FRACTION_BITS;
+        let d = clamp(force.saturating_sub(back_emf), cap);
+        // Truncate toward zero, as the float law's cast does.
+        (if d < 0 { -((-d) >> DUTY_FRACTION_BITS) } else { d >> DUTY_FRACTION_BITS }) as i16
+    }
+}
+
+#[inline]
+fn clamp(v: i32, max: i32) -> i32 {
+    if v > max { max } else if v < -max { -max } else { v }
+}
+
+/// 2¹⁶/k for k = 2..=9 (k = 1 is a shift).
+const INVERSE_Q16: [u16; 8] = [32768, 21845, 16384, 13107, 10923, 9362, 8192, 7282];
+
+/// `term`·n/k, saturated to i32 (the proof covers k = n only; the i64
+/// product cannot overflow, and a saturated term is far beyond the limits
+/// it is clamped to next).
+fn scale_window(term: i32, n: u8, k: u8) -> i32 {
+    let ratio_q16: i64 = if k == 1 { (n as i64) << 16 } else { n as i64 * INVERSE_Q16[(k as usize - 2) & 7] as i64 };
+    let scaled = (term as i64 * ratio_q16) >> 16;
+    if scaled > i32::MAX as i64 { i32::MAX } else if scaled < -(i32::MAX as i64) { -i32::MAX } else { scaled as i32 }
+}
+
+/// The cart's zero re-centred on the set-point: c − centre_counts is the
+/// cart's counts from the count nearest x_ref, and `bias` (2⁻¹⁶ duty) is
+/// −kx·d_F times the rest of the distance, under a count.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CartBias {
+    pub centre_counts: i32,
+    pub bias: i32,
+}
+
+/// The backward difference's window in counts: the change of a counter
+/// over the last n periods (fewer right after a refill).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CountsWindow {
+    ring: [i32; MAX_WINDOW_INTERVALS as usize + 1],
+    newest: u8,
+    intervals: u8,
+    since_refill: u8,
+}
+
+impl CountsWindow {
+    /// A window of `intervals` periods (held within 1..=9, as the float
+    /// estimator holds its samples within 2..=10).
+    pub const fn new(intervals: u8) -> Self {
+        let intervals = if intervals < 1 { 1 } else if intervals > MAX_WINDOW_INTERVALS { MAX_WINDOW_INTERVALS } else { intervals };
+        Self { ring: [0; MAX_WINDOW_INTERVALS as usize + 1], newest: 0, intervals, since_refill: 0 }
+    }
+
+    /// Starts again at `counts`: a zero moved, or the first sample.
+    pub fn refill(&mut self, counts: i32) {
+        self.ring = [counts; MAX_WINDOW_INTERVALS as usize + 1];
+        self.since_refill = 0;
+    }
+
+    /// Moves every stored sample by `delta` counts (a zero moved by whole
+    /// turns, which is not motion).
+    pub fn shift(&mut self, delta: i32) {
+        for c in self.ring.iter_mut() {
+            *c = c.wrapping_add(delta);
+        }
+    }
+
+    /// Adds a sample; returns its change over the window and the window's
+    /// intervals (k < n for the first n − 1 samples after a refill).
+    pub fn update(&mut self, counts: i32) -> (i32, u8) {
+        let size = MAX_WINDOW_INTERVALS + 1;
+        let slot = if self.newest + 1 < size { self.newest + 1 } else { 0 };
+        self.ring[slot as usize] = counts;
+        self.newest = slot;
+        let oldest = if slot >= self.intervals { slot - self.intervals } else { slot + size - self.intervals };
+        if self.since_refill < self.intervals {
+            self.since_refill += 1;
+        }
+        (counts.wrapping_sub(self.ring[oldest as usize]), self.since_refill)
+    }
+}
