@@ -23,8 +23,10 @@
 //! homing does not cancel against a large product. The window is whole
 //! periods: the firmware stamps each sample with its tick's instant, so its
 //! span is n·T exactly, and the law needs no time stamp at all. Right
-//! after a refill the window holds k < n intervals; the velocity terms are
-//! then scaled by n/k in i64 (a handful of steps per catch).
+//! after a refill the window holds k < n intervals; the differences are
+//! then scaled by n/k in 2⁻¹² counts (the n − 1 steps after a catch), in
+//! i32: an i64 product there cost 3 824 cycles per step in simavr, against
+//! 1 072 for the whole integer law in steady state.
 //!
 //! Overflow: the fold proves from the kill rules (|θ| ≤ kill angle, |x| ≤
 //! the track's kill limit while balancing) that no i32 sum can overflow,
@@ -114,6 +116,18 @@ const fn abs_f64(v: f64) -> f64 {
     if v < 0.0 { -v } else { v }
 }
 
+const fn max3(a: f64, b: f64, c: f64) -> f64 {
+    let ab = if a > b { a } else { b };
+    if ab > c { ab } else { c }
+}
+
+/// The largest |g·d| of a velocity term for |d| ≤ `bound`, steady or
+/// after a refill (mul_q12's rounding adds under |g| + 16).
+const fn refill_term(g: i32, bound: i32) -> f64 {
+    let g = abs_f64(g as f64);
+    g * bound as f64 + g + 16.0
+}
+
 /// ⌈v⌉ for v ≥ 0, as i32 (saturating; the proof then refuses).
 const fn ceil_i32(v: f64) -> i32 {
     let t = v as i64;
@@ -185,13 +199,20 @@ impl CountsLaw {
         let x_window_counts_max = ceil_i32(2.0 * track_m / r_x) + 1;
         let theta_window_counts_max = 2 * theta_counts_max;
         let bias_max = abs_f64(k_x) * r_x * duty_per_n * ONE + 1.0;
+        // After a refill a velocity term is g·s·2⁻¹² with |s| ≤ bound·2¹²
+        // (mul_q12): within |g|·bound + |g| + 16.
         let stage_one = abs_f64(per_theta_count as f64) * theta_counts_max as f64
-            + abs_f64(per_theta_window_count as f64) * theta_window_counts_max as f64
+            + refill_term(per_theta_window_count, theta_window_counts_max)
             + abs_f64(per_x_count as f64) * x_counts_max as f64
-            + abs_f64(per_x_window_count as f64) * x_window_counts_max as f64
+            + refill_term(per_x_window_count, x_window_counts_max)
             + bias_max;
-        let stage_two = force_limit as f64 + abs_f64(back_emf_per_x_window_count as f64) * x_window_counts_max as f64;
-        let worst = if stage_one > stage_two { stage_one } else { stage_two };
+        let stage_two = force_limit as f64 + refill_term(back_emf_per_x_window_count, x_window_counts_max);
+        // The refill's scaled differences (up to 9·2¹² times a bound), and
+        // the fraction's products in mul_q12 (|g|/16 · 2¹²).
+        let widest = if theta_window_counts_max > x_window_counts_max { theta_window_counts_max } else { x_window_counts_max };
+        let largest_gain = max3(abs_f64(per_theta_window_count as f64), abs_f64(per_x_window_count as f64), abs_f64(back_emf_per_x_window_count as f64));
+        let scaled = max3(stage_one, 36864.0 * widest as f64, largest_gain / 16.0 * 4096.0);
+        let worst = if scaled > stage_two { scaled } else { stage_two };
         if !(worst < i32::MAX as f64) {
             return Err(CountsFoldError::Overflow { worst });
         }
@@ -236,18 +257,25 @@ impl CountsLaw {
         let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
         let dc = clamp(d_x, self.x_window_counts_max);
         let position = self.per_theta_count * p + self.per_x_count * c + bias.bias;
-        let velocity = self.per_theta_window_count * dp + self.per_x_window_count * dc;
-        let back_emf = self.back_emf_per_x_window_count * dc;
         let n = self.window_intervals;
         let (velocity, back_emf) = if intervals >= n || intervals == 0 {
-            (velocity, back_emf)
+            (self.per_theta_window_count * dp + self.per_x_window_count * dc, self.back_emf_per_x_window_count * dc)
         } else {
-            // k < n intervals since a refill: the differences span k·T.
-            (scale_window(velocity, n, intervals), scale_window(back_emf, n, intervals))
+            // k < n intervals since a refill: the differences span k·T, so
+            // they count n/k times over, in 2⁻¹² counts, held to the
+            // bounds the proof covers (a difference beyond them is a
+            // velocity the full window could not show).
+            let ratio = window_ratio_q12(n, intervals);
+            let dp = clamp(dp * ratio, self.theta_window_counts_max << 12);
+            let dc = clamp(dc * ratio, self.x_window_counts_max << 12);
+            (
+                mul_q12(self.per_theta_window_count, dp) + mul_q12(self.per_x_window_count, dc),
+                mul_q12(self.back_emf_per_x_window_count, dc),
+            )
         };
-        let force = clamp(position.saturating_add(velocity), self.force_limit);
+        let force = clamp(position + velocity, self.force_limit);
         let cap = (self.duty_cap as i32) << DUTY_FRACTION_BITS;
-        let d = clamp(force.saturating_sub(back_emf), cap);
+        let d = clamp(force - back_emf, cap);
         // Truncate toward zero, as the float law's cast does.
         (if d < 0 { -((-d) >> DUTY_FRACTION_BITS) } else { d >> DUTY_FRACTION_BITS }) as i16
     }
@@ -258,16 +286,21 @@ fn clamp(v: i32, max: i32) -> i32 {
     if v > max { max } else if v < -max { -max } else { v }
 }
 
-/// 2¹⁶/k for k = 2..=9 (k = 1 is a shift).
-const INVERSE_Q16: [u16; 8] = [32768, 21845, 16384, 13107, 10923, 9362, 8192, 7282];
+/// 2²⁰/k for k = 2..=8, rounded (k = 1 is a shift; k < n ≤ 9).
+const INVERSE_Q20: [u32; 7] = [524288, 349525, 262144, 209715, 174763, 149797, 131072];
 
-/// `term`·n/k, saturated to i32 (the proof covers k = n only; the i64
-/// product cannot overflow, and a saturated term is far beyond the limits
-/// it is clamped to next).
-fn scale_window(term: i32, n: u8, k: u8) -> i32 {
-    let ratio_q16: i64 = if k == 1 { (n as i64) << 16 } else { n as i64 * INVERSE_Q16[(k as usize - 2) & 7] as i64 };
-    let scaled = (term as i64 * ratio_q16) >> 16;
-    if scaled > i32::MAX as i64 { i32::MAX } else if scaled < -(i32::MAX as i64) { -i32::MAX } else { scaled as i32 }
+/// n/k in 2⁻¹² (within 10⁻⁵ of it), without a division.
+#[inline]
+fn window_ratio_q12(n: u8, k: u8) -> i32 {
+    if k <= 1 { (n as i32) << 12 } else { ((n as u32 * INVERSE_Q20[(k as usize - 2) % 7]) >> 8) as i32 }
+}
+
+/// g·s·2⁻¹² in i32: s split into whole counts and a 12-bit fraction, the
+/// fraction's product taken with g's low 4 bits dropped (an error under 16
+/// units of 2⁻¹⁶ duty). The proof bounds |g| for it.
+#[inline]
+fn mul_q12(g: i32, s: i32) -> i32 {
+    g * (s >> 12) + (((g >> 4) * (s & 0xfff)) >> 8)
 }
 
 /// The cart's zero re-centred on the set-point: c − centre_counts is the

@@ -220,7 +220,63 @@ fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
     }
 }
 
+/// After a refill (k < n intervals in the window): the same sum with the
+/// differences scaled by exactly n/k (rationals in i128), held to the
+/// bounds as the step holds them.
+fn reference_duty_after_refill(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32, k: u8) -> i16 {
+    let (n, k) = (law.window_intervals as i128, k as i128);
+    let one = 1i128 << DUTY_FRACTION_BITS;
+    let dp_k = (dp as i128 * n).clamp(-(law.theta_window_counts_max as i128) * k, law.theta_window_counts_max as i128 * k);
+    let dc_k = (dc as i128 * n).clamp(-(law.x_window_counts_max as i128) * k, law.x_window_counts_max as i128 * k);
+    let position = law.per_theta_count as i128 * p as i128 + law.per_x_count as i128 * c as i128 + bias as i128;
+    let velocity = (law.per_theta_window_count as i128 * dp_k + law.per_x_window_count as i128 * dc_k) / k;
+    let limit = law.force_limit as i128;
+    let force = (position + velocity).clamp(-limit, limit);
+    let cap = law.duty_cap as i128 * one;
+    let d = (force - law.back_emf_per_x_window_count as i128 * dc_k / k).clamp(-cap, cap);
+    (if d < 0 { -((-d) / one) } else { d / one }) as i16
+}
+
+#[test]
+fn after_a_refill_the_sums_fit_at_every_corner_too() {
+    // In a release build an overflow wraps instead of panicking: the wide
+    // reference is what catches it.
+    for k in [QUIET_K, ControllerConfig::seed().gains.k] {
+        let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
+        let bias = law.cart_bias(0.4625);
+        for intervals in 1..law.window_intervals {
+            for corner in 0..16u32 {
+                for scale in [1, 2, 3] {
+                    let sign = |bit: u32| if corner & (1 << bit) != 0 { 1 } else { -1 };
+                    let p = sign(0) * law.theta_counts_max;
+                    let dp = sign(1) * law.theta_window_counts_max / scale;
+                    let c = sign(2) * law.x_counts_max;
+                    let dc = sign(3) * law.x_window_counts_max / scale;
+                    let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
+                    let want = reference_duty_after_refill(&law, bias.bias, p, dp, c, dc, intervals);
+                    assert!((got as i32 - want as i32).abs() <= 1, "k {intervals}, corner {corner:04b}/{scale}: {got} vs {want}");
+                }
+            }
+        }
+    }
+}
+
 proptest! {
+    #[test]
+    fn after_a_refill_the_step_follows_the_exact_ratio(
+        fp in -1.0f64..1.0, fdp in -0.2f64..0.2, fc in -1.0f64..1.0, fdc in -0.05f64..0.05, intervals in 1u8..9,
+    ) {
+        let law = CountsLaw::fold(&config(QUIET_K, 0.0)).unwrap();
+        let bias = law.cart_bias(0.4625);
+        let p = (fp * law.theta_counts_max as f64 / 8.0) as i32;
+        let dp = (fdp * law.theta_window_counts_max as f64) as i32;
+        let c = (fc * law.x_counts_max as f64 / 8.0) as i32;
+        let dc = (fdc * law.x_window_counts_max as f64) as i32;
+        let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
+        let want = reference_duty_after_refill(&law, bias.bias, p, dp, c, dc, intervals);
+        prop_assert!((got as i32 - want as i32).abs() <= 1, "{} vs {}", got, want);
+    }
+
     #[test]
     fn the_step_equals_its_wide_reference_inside_the_bounds(
         fp in -1.0f64..1.0, fdp in -1.0f64..1.0, fc in -1.0f64..1.0, fdc in -1.0f64..1.0,
