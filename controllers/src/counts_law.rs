@@ -84,6 +84,9 @@ pub struct CountsLaw {
 pub enum CountsFoldError {
     /// The law needs the backward difference's whole-period window.
     NotBackwardDifference,
+    /// The law is plain state feedback: no observer, integral action or
+    /// dead-band feed-forward.
+    NotPlainStateFeedback,
     /// A per-count scale, the period, the cart mass, the actuator gain or
     /// the supply is zero, negative or not finite.
     BadScales,
@@ -97,6 +100,7 @@ impl core::fmt::Display for CountsFoldError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::NotBackwardDifference => write!(f, "the integer law needs `estimator = \"backward_difference\"`"),
+            Self::NotPlainStateFeedback => write!(f, "the integer law is plain state feedback: no observer, integral action or dead-band feed-forward"),
             Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
             Self::Overflow { worst } => write!(
                 f,
@@ -153,6 +157,9 @@ impl CountsLaw {
     /// Folds `config`'s gains, scales and limits (f64 products of its f32
     /// values, each rounded once), and proves the sums fit an i32.
     pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
+        if !config.balance.is_none() {
+            return Err(CountsFoldError::NotPlainStateFeedback);
+        }
         let samples = match config.velocity_estimator {
             VelocityEstimatorKind::BackwardDifference { samples } => samples,
             VelocityEstimatorKind::Tracking(_) => return Err(CountsFoldError::NotBackwardDifference),

@@ -317,6 +317,9 @@ fn designs_the_integers_cannot_hold_are_refused_with_the_reason() {
     let mut tracking = config(QUIET_K, 0.0);
     tracking.velocity_estimator = VelocityEstimatorKind::Tracking(TrackingGains::SEED_2MS);
     assert_eq!(CountsLaw::fold(&tracking), Err(CountsFoldError::NotBackwardDifference));
+    let mut with_integral = config(QUIET_K, 0.0);
+    with_integral.balance.integral = Some(controllers::compensation::IntegralAction { k_i: 10.0, period_s: 0.002, z_limit_m_s: 0.1 });
+    assert_eq!(CountsLaw::fold(&with_integral), Err(CountsFoldError::NotPlainStateFeedback));
     let mut no_mass = config(QUIET_K, 0.0);
     no_mass.cart_mass_kg = 0.0;
     assert_eq!(CountsLaw::fold(&no_mass), Err(CountsFoldError::BadScales));
