@@ -44,8 +44,10 @@ const ONE: f64 = (1u32 << DUTY_FRACTION_BITS) as f64;
 const MAX_WINDOW_INTERVALS: u8 = 9;
 
 /// The law's gains folded into per-count integers (units 2⁻¹⁶ duty), and
-/// the input bounds its overflow proof covers.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// the input bounds its overflow proof covers. 48 bytes: no f32 of its
+/// own (the cart's bias is worked out from the configuration once per zero
+/// change), since on the AVR the configuration lives in RAM.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CountsLaw {
     /// Per pendulum count from upright: −kθ·rθ·d_F.
     pub per_theta_count: i32,
@@ -70,13 +72,6 @@ pub struct CountsLaw {
     pub theta_window_counts_max: i32,
     pub x_counts_max: i32,
     pub x_window_counts_max: i32,
-    /// −kx·d_F (per metre, not folded with rx): [`CartBias`] needs it once
-    /// per zero change.
-    per_x_m: f32,
-    /// 1/rx and rx, for [`CartBias`].
-    counts_per_m: f32,
-    m_per_count: f32,
-    x_ref_m: f32,
 }
 
 /// Why a configuration has no integer form.
@@ -236,22 +231,20 @@ impl CountsLaw {
             theta_window_counts_max,
             x_counts_max,
             x_window_counts_max,
-            per_x_m: (-k_x * duty_per_n * ONE) as f32,
-            counts_per_m: (1.0 / r_x) as f32,
-            m_per_count: r_x as f32,
-            x_ref_m: x_ref as f32,
         })
     }
 
     /// The cart's constant term for a cart zero whose position is
-    /// `offset_m` (0 before homing, +half-travel after): computed once per
-    /// zero change, in f32.
-    pub fn cart_bias(&self, offset_m: f32) -> CartBias {
-        // The count nearest the set-point, and the part of a count left over.
-        let from_zero = (self.x_ref_m - offset_m) * self.counts_per_m;
+    /// `offset_m` (0 before homing, +half-travel after), for the
+    /// configuration this law was folded from: computed once per zero
+    /// change, in f32 (one division).
+    pub fn cart_bias(&self, config: &ControllerConfig, offset_m: f32) -> CartBias {
+        // The count nearest the set-point, and the part of a count from it.
+        let m_per_count = m_per_count(&config.cart_encoder, config.pulley_radius_m);
+        let from_zero = (config.gains.x_ref_m - offset_m) / m_per_count;
         let centre_counts = libm::roundf(from_zero) as i32;
-        let residual_m = offset_m + centre_counts as f32 * self.m_per_count - self.x_ref_m;
-        CartBias { centre_counts, bias: libm::roundf(self.per_x_m * residual_m) as i32 }
+        let residual_counts = centre_counts as f32 - from_zero;
+        CartBias { centre_counts, bias: libm::roundf(self.per_x_count as f32 * residual_counts) as i32 }
     }
 
     /// The signed duty for one step. `theta_counts` and `x_counts` are the

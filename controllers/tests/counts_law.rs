@@ -67,6 +67,7 @@ impl FloatLaw {
 }
 
 struct IntegerLaw {
+    config: ControllerConfig,
     law: CountsLaw,
     theta: CountsWindow,
     x: CountsWindow,
@@ -75,19 +76,19 @@ struct IntegerLaw {
 impl IntegerLaw {
     fn new(config: &ControllerConfig) -> Self {
         let law = CountsLaw::fold(config).expect("the design folds");
-        Self { law, theta: CountsWindow::new(law.window_intervals), x: CountsWindow::new(law.window_intervals) }
+        Self { config: *config, law, theta: CountsWindow::new(law.window_intervals), x: CountsWindow::new(law.window_intervals) }
     }
 
     fn refill(&mut self, p: i32, c: i32, offset_m: f32) -> i16 {
         self.theta.refill(p);
         self.x.refill(c);
-        self.law.duty(&self.law.cart_bias(offset_m), p, 0, c, 0, 0)
+        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, 0, c, 0, 0)
     }
 
     fn step(&mut self, p: i32, c: i32, offset_m: f32) -> i16 {
         let (dp, k) = self.theta.update(p);
         let (dc, _) = self.x.update(c);
-        self.law.duty(&self.law.cart_bias(offset_m), p, dp, c, dc, k)
+        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, dp, c, dc, k)
     }
 }
 
@@ -207,7 +208,7 @@ fn reference_duty(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32) 
 fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
     for k in [QUIET_K, ControllerConfig::seed().gains.k] {
         let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
-        let bias = law.cart_bias(0.4625);
+        let bias = law.cart_bias(&config(k, 0.0), 0.4625);
         for corner in 0..16u32 {
             let sign = |bit: u32| if corner & (1 << bit) != 0 { 1 } else { -1 };
             let p = sign(0) * law.theta_counts_max;
@@ -243,7 +244,7 @@ fn after_a_refill_the_sums_fit_at_every_corner_too() {
     // reference is what catches it.
     for k in [QUIET_K, ControllerConfig::seed().gains.k] {
         let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
-        let bias = law.cart_bias(0.4625);
+        let bias = law.cart_bias(&config(k, 0.0), 0.4625);
         for intervals in 1..law.window_intervals {
             for corner in 0..16u32 {
                 for scale in [1, 2, 3] {
@@ -267,7 +268,7 @@ proptest! {
         fp in -1.0f64..1.0, fdp in -0.2f64..0.2, fc in -1.0f64..1.0, fdc in -0.05f64..0.05, intervals in 1u8..9,
     ) {
         let law = CountsLaw::fold(&config(QUIET_K, 0.0)).unwrap();
-        let bias = law.cart_bias(0.4625);
+        let bias = law.cart_bias(&config(QUIET_K, 0.0), 0.4625);
         let p = (fp * law.theta_counts_max as f64 / 8.0) as i32;
         let dp = (fdp * law.theta_window_counts_max as f64) as i32;
         let c = (fc * law.x_counts_max as f64 / 8.0) as i32;
@@ -282,7 +283,7 @@ proptest! {
         fp in -1.0f64..1.0, fdp in -1.0f64..1.0, fc in -1.0f64..1.0, fdc in -1.0f64..1.0,
     ) {
         let law = CountsLaw::fold(&config(QUIET_K, 0.0)).unwrap();
-        let bias = law.cart_bias(0.4625);
+        let bias = law.cart_bias(&config(QUIET_K, 0.0), 0.4625);
         let p = (fp * law.theta_counts_max as f64) as i32;
         let dp = (fdp * law.theta_window_counts_max as f64) as i32;
         let c = (fc * law.x_counts_max as f64) as i32;
@@ -298,7 +299,7 @@ proptest! {
         // Counters far outside the bounds (a wrong zero, a glitch) are
         // clamped: never an overflow, never more than the cap.
         let law = CountsLaw::fold(&config(QUIET_K, 0.0)).unwrap();
-        let duty = law.duty(&law.cart_bias(offset), p, dp, c, dc, k);
+        let duty = law.duty(&law.cart_bias(&config(QUIET_K, 0.0), offset), p, dp, c, dc, k);
         prop_assert!(duty.abs() <= law.duty_cap);
     }
 }
@@ -323,6 +324,12 @@ fn designs_the_integers_cannot_hold_are_refused_with_the_reason() {
     let mut no_mass = config(QUIET_K, 0.0);
     no_mass.cart_mass_kg = 0.0;
     assert_eq!(CountsLaw::fold(&no_mass), Err(CountsFoldError::BadScales));
+}
+
+#[test]
+fn the_folded_law_is_small_enough_to_live_beside_the_configuration() {
+    // The firmware keeps its configuration in RAM; the law adds to it.
+    assert!(core::mem::size_of::<CountsLaw>() <= 48, "{} B", core::mem::size_of::<CountsLaw>());
 }
 
 #[test]

@@ -147,7 +147,7 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         false,
     );
     #[cfg(feature = "bench-counts-law")]
-    let cart_bias = COUNTS_LAW.cart_bias(controller.supervisor().zeros().cart_offset_m);
+    let cart_bias = COUNTS_LAW.cart_bias(&CONFIG, controller.supervisor().zeros().cart_offset_m);
     let mut line = [0u8; if MAX_RECORD_LEN > MAX_EVENT_LEN { MAX_RECORD_LEN } else { MAX_EVENT_LEN }];
     loop {
         // The sample's time stamp is its tick's instant (timer::wait_tick).
