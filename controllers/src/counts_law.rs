@@ -26,7 +26,7 @@
 //! after a refill the window holds k < n intervals; the differences are
 //! then scaled by n/k in 2⁻¹² counts (the n − 1 steps after a catch), in
 //! i32: an i64 product there cost 3 824 cycles per step in simavr, against
-//! 1 072 for the whole integer law in steady state.
+//! ≈ 1 000 for the whole integer law in steady state (docs/firmware.md).
 //!
 //! Overflow: the fold proves from the kill rules (|θ| ≤ kill angle, |x| ≤
 //! the track's kill limit while balancing) that no i32 sum can overflow,
@@ -36,12 +36,11 @@
 
 use crate::config::{ControllerConfig, VelocityEstimatorKind};
 use crate::encoder::{m_per_count, rad_per_count};
+use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, backward_difference_span, next_slot, slot_back};
 
 /// Fraction bits of the law's fixed-point duty.
 pub const DUTY_FRACTION_BITS: u32 = 16;
 const ONE: f64 = (1u32 << DUTY_FRACTION_BITS) as f64;
-/// The largest window the backward difference keeps (its ring's size − 1).
-const MAX_WINDOW_INTERVALS: u8 = 9;
 
 /// The law's gains folded into per-count integers (units 2⁻¹⁶ duty), and
 /// the input bounds its overflow proof covers. 48 bytes: no f32 of its
@@ -159,8 +158,7 @@ impl CountsLaw {
             VelocityEstimatorKind::BackwardDifference { samples } => samples,
             VelocityEstimatorKind::Tracking(_) => return Err(CountsFoldError::NotBackwardDifference),
         };
-        // The estimator's own clamp of its window (BackwardDifference::with_samples).
-        let n = if samples < 2 { 1 } else if samples - 1 > MAX_WINDOW_INTERVALS { MAX_WINDOW_INTERVALS } else { samples - 1 };
+        let n = backward_difference_span(samples) as u8;
         let r_theta = rad_per_count(&config.pendulum_encoder) as f64;
         let r_x = m_per_count(&config.cart_encoder, config.pulley_radius_m) as f64;
         let period_s = config.control_period_s as f64;
@@ -212,9 +210,11 @@ impl CountsLaw {
         // The refill's scaled differences (up to 9·2¹² times a bound), and
         // the fraction's products in mul_q12 (|g|/16 · 2¹²).
         let widest = if theta_window_counts_max > x_window_counts_max { theta_window_counts_max } else { x_window_counts_max };
+        let scaled_difference = 36864.0 * widest as f64;
         let largest_gain = max3(abs_f64(per_theta_window_count as f64), abs_f64(per_x_window_count as f64), abs_f64(back_emf_per_x_window_count as f64));
-        let scaled = max3(stage_one, 36864.0 * widest as f64, largest_gain / 16.0 * 4096.0);
-        let worst = if scaled > stage_two { scaled } else { stage_two };
+        let fraction_product = largest_gain / 16.0 * 4096.0;
+        let refill_products = if scaled_difference > fraction_product { scaled_difference } else { fraction_product };
+        let worst = max3(stage_one, stage_two, refill_products);
         if !(worst < i32::MAX as f64) {
             return Err(CountsFoldError::Overflow { worst });
         }
@@ -313,26 +313,27 @@ pub struct CartBias {
 }
 
 /// The backward difference's window in counts: the change of a counter
-/// over the last n periods (fewer right after a refill).
+/// over the last n periods (fewer right after a refill). The same ring as
+/// the float estimator's, of counts instead of positions and times.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CountsWindow {
-    ring: [i32; MAX_WINDOW_INTERVALS as usize + 1],
-    newest: u8,
+    ring: [i32; BACKWARD_DIFFERENCE_SAMPLES],
+    newest: usize,
     intervals: u8,
     since_refill: u8,
 }
 
 impl CountsWindow {
-    /// A window of `intervals` periods (held within 1..=9, as the float
-    /// estimator holds its samples within 2..=10).
+    /// A window of `intervals` periods, held within 1..=9 as the float
+    /// estimator holds its span.
     pub const fn new(intervals: u8) -> Self {
-        let intervals = if intervals < 1 { 1 } else if intervals > MAX_WINDOW_INTERVALS { MAX_WINDOW_INTERVALS } else { intervals };
-        Self { ring: [0; MAX_WINDOW_INTERVALS as usize + 1], newest: 0, intervals, since_refill: 0 }
+        let intervals = backward_difference_span(intervals.saturating_add(1)) as u8;
+        Self { ring: [0; BACKWARD_DIFFERENCE_SAMPLES], newest: 0, intervals, since_refill: 0 }
     }
 
     /// Starts again at `counts`: a zero moved, or the first sample.
     pub fn refill(&mut self, counts: i32) {
-        self.ring = [counts; MAX_WINDOW_INTERVALS as usize + 1];
+        self.ring = [counts; BACKWARD_DIFFERENCE_SAMPLES];
         self.since_refill = 0;
     }
 
@@ -347,14 +348,13 @@ impl CountsWindow {
     /// Adds a sample; returns its change over the window and the window's
     /// intervals (k < n for the first n − 1 samples after a refill).
     pub fn update(&mut self, counts: i32) -> (i32, u8) {
-        let size = MAX_WINDOW_INTERVALS + 1;
-        let slot = if self.newest + 1 < size { self.newest + 1 } else { 0 };
-        self.ring[slot as usize] = counts;
+        let slot = next_slot(self.newest);
+        self.ring[slot] = counts;
         self.newest = slot;
-        let oldest = if slot >= self.intervals { slot - self.intervals } else { slot + size - self.intervals };
+        let oldest = slot_back(slot, self.intervals as usize);
         if self.since_refill < self.intervals {
             self.since_refill += 1;
         }
-        (counts.wrapping_sub(self.ring[oldest as usize]), self.since_refill)
+        (counts.wrapping_sub(self.ring[oldest]), self.since_refill)
     }
 }

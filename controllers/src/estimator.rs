@@ -152,18 +152,11 @@ impl BackwardDifference {
     /// Over the last `samples` samples, held within 2..=10 (a rig with a
     /// slower loop needs a shorter window for the same lag).
     pub const fn with_samples(samples: u8) -> Self {
-        let samples = if samples < 2 {
-            2
-        } else if samples as usize > BACKWARD_DIFFERENCE_SAMPLES {
-            BACKWARD_DIFFERENCE_SAMPLES
-        } else {
-            samples as usize
-        };
         Self {
             positions: [0.0; BACKWARD_DIFFERENCE_SAMPLES],
             times_us: [0; BACKWARD_DIFFERENCE_SAMPLES],
             newest: 0,
-            span: samples - 1,
+            span: backward_difference_span(samples),
             velocity: 0.0,
         }
     }
@@ -219,16 +212,29 @@ impl BackwardDifference {
     }
 }
 
+/// The intervals a backward difference over `samples` samples spans, with
+/// `samples` held within 2..=10: 1..=9. The integer law's count window
+/// (`counts_law`) spans the same.
+pub const fn backward_difference_span(samples: u8) -> usize {
+    if samples < 2 {
+        1
+    } else if samples as usize > BACKWARD_DIFFERENCE_SAMPLES {
+        BACKWARD_DIFFERENCE_SAMPLES - 1
+    } else {
+        samples as usize - 1
+    }
+}
+
 /// The ring index after `slot`, wrapping at [`BACKWARD_DIFFERENCE_SAMPLES`].
 #[inline]
-fn next_slot(slot: usize) -> usize {
+pub(crate) fn next_slot(slot: usize) -> usize {
     if slot + 1 < BACKWARD_DIFFERENCE_SAMPLES { slot + 1 } else { 0 }
 }
 
 /// The ring index `span` (< the ring's size) samples before `slot`; for the
 /// full span (9) it is the slot after `slot`, the oldest.
 #[inline]
-fn slot_back(slot: usize, span: usize) -> usize {
+pub(crate) fn slot_back(slot: usize, span: usize) -> usize {
     if slot >= span { slot - span } else { slot + BACKWARD_DIFFERENCE_SAMPLES - span }
 }
 

@@ -190,41 +190,11 @@ fn the_integer_law_gives_the_float_laws_duty_within_one_count() {
     }
 }
 
-/// The law's sum in i128, from the same folded gains, with the inputs the
-/// step would clamp already inside their bounds: what the i32 step must
-/// give if nothing overflows.
-fn reference_duty(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32) -> i16 {
-    let one = 1i128 << DUTY_FRACTION_BITS;
-    let position = law.per_theta_count as i128 * p as i128 + law.per_x_count as i128 * c as i128 + bias as i128;
-    let velocity = law.per_theta_window_count as i128 * dp as i128 + law.per_x_window_count as i128 * dc as i128;
-    let limit = law.force_limit as i128;
-    let force = (position + velocity).clamp(-limit, limit);
-    let cap = law.duty_cap as i128 * one;
-    let d = (force - law.back_emf_per_x_window_count as i128 * dc as i128).clamp(-cap, cap);
-    (if d < 0 { -((-d) / one) } else { d / one }) as i16
-}
-
-#[test]
-fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
-    for k in [QUIET_K, ControllerConfig::seed().gains.k] {
-        let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
-        let bias = law.cart_bias(&config(k, 0.0), 0.4625);
-        for corner in 0..16u32 {
-            let sign = |bit: u32| if corner & (1 << bit) != 0 { 1 } else { -1 };
-            let p = sign(0) * law.theta_counts_max;
-            let dp = sign(1) * law.theta_window_counts_max;
-            let c = sign(2) * law.x_counts_max;
-            let dc = sign(3) * law.x_window_counts_max;
-            let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, law.window_intervals);
-            assert_eq!(got, reference_duty(&law, bias.bias, p, dp, c, dc), "corner {corner:04b}");
-        }
-    }
-}
-
-/// After a refill (k < n intervals in the window): the same sum with the
-/// differences scaled by exactly n/k (rationals in i128), held to the
-/// bounds as the step holds them.
-fn reference_duty_after_refill(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32, k: u8) -> i16 {
+/// The law's sum in i128 from the same folded gains, the differences over
+/// k intervals scaled by exactly n/k (rationals; k = n is the full window),
+/// held to the bounds as the step holds them: what the i32 step must give
+/// if nothing overflows.
+fn reference_duty(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32, k: u8) -> i16 {
     let (n, k) = (law.window_intervals as i128, k as i128);
     let one = 1i128 << DUTY_FRACTION_BITS;
     let dp_k = (dp as i128 * n).clamp(-(law.theta_window_counts_max as i128) * k, law.theta_window_counts_max as i128 * k);
@@ -239,13 +209,14 @@ fn reference_duty_after_refill(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i
 }
 
 #[test]
-fn after_a_refill_the_sums_fit_at_every_corner_too() {
+fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
     // In a release build an overflow wraps instead of panicking: the wide
-    // reference is what catches it.
+    // reference is what catches it. With the full window the step is
+    // exact; after a refill (k < n) n/k is rounded to 2⁻¹², within a count.
     for k in [QUIET_K, ControllerConfig::seed().gains.k] {
         let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
         let bias = law.cart_bias(&config(k, 0.0), 0.4625);
-        for intervals in 1..law.window_intervals {
+        for intervals in 1..=law.window_intervals {
             for corner in 0..16u32 {
                 for scale in [1, 2, 3] {
                     let sign = |bit: u32| if corner & (1 << bit) != 0 { 1 } else { -1 };
@@ -254,8 +225,12 @@ fn after_a_refill_the_sums_fit_at_every_corner_too() {
                     let c = sign(2) * law.x_counts_max;
                     let dc = sign(3) * law.x_window_counts_max / scale;
                     let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
-                    let want = reference_duty_after_refill(&law, bias.bias, p, dp, c, dc, intervals);
-                    assert!((got as i32 - want as i32).abs() <= 1, "k {intervals}, corner {corner:04b}/{scale}: {got} vs {want}");
+                    let want = reference_duty(&law, bias.bias, p, dp, c, dc, intervals);
+                    if intervals == law.window_intervals {
+                        assert_eq!(got, want, "corner {corner:04b}/{scale}");
+                    } else {
+                        assert!((got as i32 - want as i32).abs() <= 1, "k {intervals}, corner {corner:04b}/{scale}: {got} vs {want}");
+                    }
                 }
             }
         }
@@ -274,7 +249,7 @@ proptest! {
         let c = (fc * law.x_counts_max as f64 / 8.0) as i32;
         let dc = (fdc * law.x_window_counts_max as f64) as i32;
         let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
-        let want = reference_duty_after_refill(&law, bias.bias, p, dp, c, dc, intervals);
+        let want = reference_duty(&law, bias.bias, p, dp, c, dc, intervals);
         prop_assert!((got as i32 - want as i32).abs() <= 1, "{} vs {}", got, want);
     }
 
@@ -289,7 +264,7 @@ proptest! {
         let c = (fc * law.x_counts_max as f64) as i32;
         let dc = (fdc * law.x_window_counts_max as f64) as i32;
         let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, law.window_intervals);
-        prop_assert_eq!(got, reference_duty(&law, bias.bias, p, dp, c, dc));
+        prop_assert_eq!(got, reference_duty(&law, bias.bias, p, dp, c, dc, law.window_intervals));
     }
 
     #[test]
