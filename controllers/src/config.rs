@@ -31,15 +31,36 @@ pub struct BalanceOptions {
     pub integral: Option<IntegralAction>,
     /// Feed-forward through the dead band (see `compensation.rs`).
     pub dead_band: Option<DeadBandFeedForward>,
+    /// The arithmetic of plain state feedback: the seed's f32, or the same
+    /// law folded into integers per encoder count (`counts_law.rs`).
+    pub arithmetic: Arithmetic,
+}
+
+/// How the balancing law computes K·state and force → duty.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Arithmetic {
+    /// f32, operation for operation as the seed firmware.
+    Float,
+    /// i32 gains folded per count ([`crate::counts_law::CountsLaw`]):
+    /// within one duty count of the float law at a third of its cycles on
+    /// the AVR. Only for plain state feedback on the backward difference;
+    /// [`crate::counts_law::CountsLaw::fold`] says why a design is refused.
+    Integer,
 }
 
 impl BalanceOptions {
-    /// None of them: the seed firmware's law.
-    pub const NONE: Self = Self { observer: None, integral: None, dead_band: None };
+    /// None of them, in f32: the seed firmware's law.
+    pub const NONE: Self = Self { observer: None, integral: None, dead_band: None, arithmetic: Arithmetic::Float };
 
-    /// True when none is configured.
+    /// True for the seed firmware's law: no addition, in f32.
     pub const fn is_none(&self) -> bool {
-        self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none()
+        !self.has_additions() && matches!(self.arithmetic, Arithmetic::Float)
+    }
+
+    /// True when an observer, integral action or dead-band feed-forward is
+    /// configured (the law is then more than state feedback).
+    pub const fn has_additions(&self) -> bool {
+        self.observer.is_some() || self.integral.is_some() || self.dead_band.is_some()
     }
 }
 

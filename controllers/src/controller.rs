@@ -6,7 +6,9 @@ use crate::compensation::Integrator;
 use crate::lqr::{lqr_force_raw_n, saturate_force_n};
 use crate::observer::Observer;
 use crate::swing_up::swing_up_accel;
-use crate::config::{ControllerConfig, DerivedConstants};
+use crate::config::{Arithmetic, ControllerConfig, DerivedConstants};
+use crate::counts_law::{CountsEstimator, CountsLaw};
+use crate::encoder::signed_counts;
 use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
 use crate::lqr::lqr_force_n;
 use crate::supervisor::{Command, Event, Mode, Supervisor};
@@ -43,6 +45,15 @@ pub struct StepOutput {
     pub swing_energy: f32,
 }
 
+/// What the board acts on after a step ([`Controller::step_board`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoardOutput {
+    /// As [`StepOutput::duty`].
+    pub duty: i16,
+    pub mode: Mode,
+    pub event: Option<Event>,
+}
+
 /// Supervisor, estimators and control law; small and `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Controller {
@@ -50,11 +61,9 @@ pub struct Controller {
     /// `config.derived()`, computed once here: no step divides by a constant.
     derived: DerivedConstants,
     supervisor: Supervisor,
-    theta_estimator: VelocityEstimator,
-    x_estimator: VelocityEstimator,
-    /// 1/span (and the tracking filter's 1/dt) shared by both estimators,
-    /// which sample at the same instants.
-    timing: SharedTiming,
+    /// The velocity estimators, in f32 or in counts as the law's
+    /// arithmetic asks.
+    estimation: Estimation,
     /// False until the first step has filled the estimators.
     primed: bool,
     /// The balancing filter's state (idle unless the configuration has one).
@@ -90,9 +99,7 @@ impl Controller {
             config,
             derived: DerivedConstants::new(&config),
             supervisor,
-            theta_estimator: VelocityEstimator::new(config.velocity_estimator),
-            x_estimator: VelocityEstimator::new(config.velocity_estimator),
-            timing: SharedTiming::new(),
+            estimation: Estimation::new(&config),
             primed: false,
             observer: Observer::new(),
             pending_prior_force_n: None,
@@ -136,6 +143,40 @@ impl Controller {
     /// One control period. `now_us` is the sample's time stamp in µs (it may
     /// wrap): the firmware's tick instant, the twin's clock at the sample.
     pub fn step(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
+        self.advance::<EITHER_LAW>(inputs, now_us)
+    }
+
+    /// [`Controller::step`] for a board whose law's arithmetic is fixed
+    /// when it is built (`INTEGER_LAW`: its configuration's
+    /// `balance.arithmetic` is `Integer`): the same step, and only what the
+    /// board acts on. The compiler then keeps one law's code in the step
+    /// and drops what nothing reads (the estimate and force the twin logs;
+    /// the integer law's f32 velocities). Measured on the AVR: with both
+    /// laws in one step the float law's step took 167 cycles more (register
+    /// pressure), and the integer law's ≈ 300 more with its code out of
+    /// line (docs/firmware.md).
+    ///
+    /// A controller of the other arithmetic (only possible if it was not
+    /// built from the configuration the board was built for) drives nothing.
+    pub fn step_board<const INTEGER_LAW: bool>(&mut self, inputs: BoardInputs, now_us: u32) -> BoardOutput {
+        if matches!(self.estimation, Estimation::Counts(_)) != INTEGER_LAW {
+            return BoardOutput { duty: 0, mode: self.mode(), event: None };
+        }
+        let out = if INTEGER_LAW { self.advance::<INTEGER_ONLY>(inputs, now_us) } else { self.advance::<FLOAT_ONLY>(inputs, now_us) };
+        BoardOutput { duty: out.duty, mode: out.mode, event: out.event }
+    }
+
+    /// The step itself, inlined into both callers so each keeps only what
+    /// it reads. `LAW` says which arithmetic the caller knows it runs
+    /// (`EITHER_LAW`: whichever the controller holds): the other one's arms
+    /// below are then dead code, and their fall-backs never run.
+    #[inline(always)]
+    fn advance<const LAW: u8>(&mut self, inputs: BoardInputs, now_us: u32) -> StepOutput {
+        let integer = match LAW {
+            FLOAT_ONLY => false,
+            INTEGER_ONLY => true,
+            _ => matches!(self.estimation, Estimation::Counts(_)),
+        };
         self.finish_step();
         let config = &self.config;
         let derived = &self.derived;
@@ -160,81 +201,114 @@ impl Controller {
             // the pendulum moves; keep its velocity.
             let counts = supervised.pendulum_turns.wrapping_mul(config.pendulum_encoder.counts_per_rev);
             let delta_rad = -(counts as f32) * derived.theta_rad_per_count;
-            self.theta_estimator.shift(delta_rad);
+            match &mut self.estimation {
+                Estimation::Float(f) if !integer => f.theta.shift(delta_rad),
+                Estimation::Counts(c) if integer => c.shift_theta(counts.wrapping_neg()),
+                _ => {}
+            }
             self.observer.shift_theta(delta_rad);
         }
-        let (theta_dot_rad_s, x_dot_m_s) = if !self.primed || supervised.zeros_changed {
-            self.theta_estimator.refill(theta_rad, now_us);
-            self.x_estimator.refill(x_m, now_us);
+        let restart = !self.primed || supervised.zeros_changed;
+        // The float estimators' velocities now; the count windows' only
+        // where something reads them (the swing-up, the twin): the board's
+        // step ([`Controller::step_board`]) reads neither, so on the AVR
+        // the f32 conversions drop out of the integer law's step.
+        let (theta_dot_rad_s, x_dot_m_s) = match &mut self.estimation {
+            Estimation::Float(f) if !integer && restart => {
+                f.theta.refill(theta_rad, now_us);
+                f.x.refill(x_m, now_us);
+                (f.theta.velocity(), f.x.velocity())
+            }
+            Estimation::Float(f) if !integer => (f.theta.update_shared(theta_rad, now_us, &mut f.timing), f.x.update_shared(x_m, now_us, &mut f.timing)),
+            Estimation::Counts(c) if integer => {
+                let zeros = self.supervisor.zeros();
+                let theta_counts = signed_counts(inputs.pendulum_counts, zeros.pendulum_zero_counts, &config.pendulum_encoder);
+                let x_counts = signed_counts(inputs.cart_counts, zeros.cart_zero_counts, &config.cart_encoder);
+                if restart {
+                    c.refill(config, theta_counts, x_counts, zeros.cart_offset_m);
+                } else {
+                    c.update(theta_counts, x_counts);
+                }
+                // Filled in below where something reads them.
+                (0.0, 0.0)
+            }
+            _ => (0.0, 0.0),
+        };
+        if restart {
             self.observer.restart();
             self.primed = true;
-            (self.theta_estimator.velocity(), self.x_estimator.velocity())
-        } else {
-            (
-                self.theta_estimator.update_shared(theta_rad, now_us, &mut self.timing),
-                self.x_estimator.update_shared(x_m, now_us, &mut self.timing),
-            )
-        };
+        }
         let mut estimate = StateEstimate { theta_rad, theta_dot_rad_s, x_m, x_dot_m_s };
 
         let mut swing_energy = 0.0;
         let balancing = matches!(supervised.command, Command::Balance);
-        let (duty, force_n) = match (supervised.command, config.swing_up.as_ref()) {
-            (Command::Balance, _) if config.balance.is_none() => {
-                // The seed firmware's law, operation for operation.
-                let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
-                (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
-            }
-            (Command::Balance, _) => {
-                let mut request_n = match config.balance.observer.as_ref() {
-                    Some(gains) => {
-                        estimate = self.observer.correct(gains, theta_rad, x_m, estimate);
-                        // Cancel the force the filter sees the model lacks.
-                        lqr_force_raw_n(&config.gains, &estimate) - self.observer.disturbance_n()
+        let (duty, force_n) = match supervised.command {
+            Command::Balance => match &self.estimation {
+                Estimation::Counts(c) if integer => {
+                    // The same law in integers; its force only for the twin.
+                    c.balance()
+                }
+                Estimation::Float(_) if !integer && config.balance.is_none() => {
+                    // The seed firmware's law, operation for operation.
+                    let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
+                    (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
+                }
+                Estimation::Float(_) if !integer => {
+                    let mut request_n = match config.balance.observer.as_ref() {
+                        Some(gains) => {
+                            estimate = self.observer.correct(gains, theta_rad, x_m, estimate);
+                            // Cancel the force the filter sees the model lacks.
+                            lqr_force_raw_n(&config.gains, &estimate) - self.observer.disturbance_n()
+                        }
+                        None => lqr_force_raw_n(&config.gains, &estimate),
+                    };
+                    if let Some(action) = config.balance.integral.as_ref() {
+                        request_n += self.integrator.force_n(action);
                     }
-                    None => lqr_force_raw_n(&config.gains, &estimate),
-                };
-                if let Some(action) = config.balance.integral.as_ref() {
-                    request_n += self.integrator.force_n(action);
-                }
-                let (feed_forward_n, friction_n) = match config.balance.dead_band.as_ref() {
-                    Some(ff) => {
-                        let share = ff.share(request_n);
-                        (ff.offset_n * share, ff.coulomb_n * share)
+                    let (feed_forward_n, friction_n) = match config.balance.dead_band.as_ref() {
+                        Some(ff) => {
+                            let share = ff.share(request_n);
+                            (ff.offset_n * share, ff.coulomb_n * share)
+                        }
+                        None => (0.0, 0.0),
+                    };
+                    let force_n = saturate_force_n(request_n + feed_forward_n, config.force_limit_n);
+                    let duty = force_to_duty_scaled(force_n, estimate.x_dot_m_s, &derived.actuator);
+                    if let Some(action) = config.balance.integral.as_ref() {
+                        let cap = derived.actuator.duty_cap_counts;
+                        let at_cap = if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 };
+                        // The measured x, not the estimate: a force the filter's
+                        // model lacks biases its x̂, and the integral must null
+                        // where the cart really is.
+                        self.integrator.advance(action, x_m - config.gains.x_ref_m, at_cap);
                     }
-                    None => (0.0, 0.0),
-                };
-                let force_n = saturate_force_n(request_n + feed_forward_n, config.force_limit_n);
-                let duty = force_to_duty_scaled(force_n, estimate.x_dot_m_s, &derived.actuator);
-                if let Some(action) = config.balance.integral.as_ref() {
-                    let cap = derived.actuator.duty_cap_counts;
-                    let at_cap = if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 };
-                    // The measured x, not the estimate: a force the filter's
-                    // model lacks biases its x̂, and the integral must null
-                    // where the cart really is.
-                    self.integrator.advance(action, x_m - config.gains.x_ref_m, at_cap);
+                    if let Some(o) = config.balance.observer.as_ref() {
+                        // The filter's model has no friction: tell it the force
+                        // left after the friction the feed-forward pays for.
+                        self.pending_prior_force_n = Some(o.applied_force_n(duty, estimate.x_dot_m_s) - friction_n);
+                    }
+                    (duty, force_n)
                 }
-                if let Some(o) = config.balance.observer.as_ref() {
-                    // The filter's model has no friction: tell it the force
-                    // left after the friction the feed-forward pays for.
-                    self.pending_prior_force_n = Some(o.applied_force_n(duty, estimate.x_dot_m_s) - friction_n);
+                // (A board built for the other arithmetic: see step_board.)
+                _ => (0, 0.0),
+            },
+            Command::SwingUp => match config.swing_up.as_ref() {
+                Some(su) => {
+                    // The law wants θ the short way from upright: the
+                    // supervisor wrapped it in counts, exact whatever turns
+                    // were made.
+                    let (theta_dot_rad_s, x_dot_m_s) = if integer { self.estimation.velocities(derived, config.control_period_s) } else { (theta_dot_rad_s, x_dot_m_s) };
+                    let command = swing_up_accel(su, supervised.swing_theta_rad, theta_dot_rad_s, x_m, x_dot_m_s);
+                    self.supervisor.set_swing_energy(command.energy);
+                    swing_energy = command.energy;
+                    let force_n = command.force_n;
+                    let duty = force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator);
+                    let cap = su.max_duty;
+                    (if duty > cap { cap } else if duty < -cap { -cap } else { duty }, force_n)
                 }
-                (duty, force_n)
-            }
-            (Command::SwingUp, Some(su)) => {
-                // The law wants θ the short way from upright: the
-                // supervisor wrapped it in counts, exact whatever turns
-                // were made.
-                let command = swing_up_accel(su, supervised.swing_theta_rad, theta_dot_rad_s, x_m, x_dot_m_s);
-                self.supervisor.set_swing_energy(command.energy);
-                swing_energy = command.energy;
-                let force_n = command.force_n;
-                let duty = force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator);
-                let cap = su.max_duty;
-                (if duty > cap { cap } else if duty < -cap { -cap } else { duty }, force_n)
-            }
-            (Command::SwingUp, None) => (0, 0.0),
-            (Command::Duty(duty), _) => (clamp_duty(duty, config), 0.0),
+                None => (0, 0.0),
+            },
+            Command::Duty(duty) => (clamp_duty(duty, config), 0.0),
         };
         // Belt and braces: a killed controller never drives the motor.
         let duty = if supervised.mode.is_killed() { 0 } else { duty };
@@ -247,6 +321,62 @@ impl Controller {
             self.pending_prior_force_n = None;
         }
 
+        if integer {
+            // (The integer law has no filter: `idle` above did not read
+            // the velocities.)
+            (estimate.theta_dot_rad_s, estimate.x_dot_m_s) = self.estimation.velocities(derived, config.control_period_s);
+        }
         StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n, swing_energy }
+    }
+}
+
+/// `advance`'s `LAW`: the caller knows the float law runs, the integer
+/// law runs, or either may.
+const EITHER_LAW: u8 = 0;
+const FLOAT_ONLY: u8 = 1;
+const INTEGER_ONLY: u8 = 2;
+
+/// The controller's velocity estimators: f32 positions and times (every
+/// law but the integer one), or count windows (the integer law).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Estimation {
+    Float(FloatEstimators),
+    Counts(CountsEstimator),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FloatEstimators {
+    theta: VelocityEstimator,
+    x: VelocityEstimator,
+    /// 1/span (and the tracking filter's 1/dt) shared by both estimators,
+    /// which sample at the same instants.
+    timing: SharedTiming,
+}
+
+impl Estimation {
+    /// The count windows' θ̇ and ẋ of the latest sample (the float
+    /// estimators return theirs from their update).
+    fn velocities(&self, derived: &DerivedConstants, period_s: f32) -> (f32, f32) {
+        match self {
+            Self::Counts(c) => c.velocities(derived.theta_rad_per_count, derived.x_m_per_count, period_s),
+            Self::Float(_) => (0.0, 0.0),
+        }
+    }
+
+    /// Panics for an integer law that does not fold: `design` refuses such
+    /// a configuration when it builds it (`BalanceParams::apply`), and the
+    /// firmware folds at compile time, so a build fails instead.
+    const fn new(config: &ControllerConfig) -> Self {
+        match config.balance.arithmetic {
+            Arithmetic::Float => Self::Float(FloatEstimators {
+                theta: VelocityEstimator::new(config.velocity_estimator),
+                x: VelocityEstimator::new(config.velocity_estimator),
+                timing: SharedTiming::new(),
+            }),
+            Arithmetic::Integer => match CountsLaw::fold(config) {
+                Ok(law) => Self::Counts(CountsEstimator::new(law, config)),
+                Err(_) => panic!("balance.arithmetic = integer: the configuration does not fold into the integer law (CountsLaw::fold says why)"),
+            },
+        }
     }
 }

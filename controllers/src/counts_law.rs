@@ -151,7 +151,7 @@ impl CountsLaw {
     /// Folds `config`'s gains, scales and limits (f64 products of its f32
     /// values, each rounded once), and proves the sums fit an i32.
     pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
-        if !config.balance.is_none() {
+        if config.balance.has_additions() {
             return Err(CountsFoldError::NotPlainStateFeedback);
         }
         let samples = match config.velocity_estimator {
@@ -252,6 +252,11 @@ impl CountsLaw {
     /// `d_theta`, `d_x` their changes over `intervals` periods of the window
     /// ([`CountsWindow::update`]; 0 right after a refill).
     pub fn duty(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8) -> i16 {
+        self.duty_and_force(bias, theta_counts, d_theta, x_counts, d_x, intervals).0
+    }
+
+    /// [`CountsLaw::duty`], and the limited force it came from (2⁻¹⁶ duty).
+    pub fn duty_and_force(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8) -> (i16, i32) {
         let p = clamp(theta_counts, self.theta_counts_max);
         let dp = clamp(d_theta, self.theta_window_counts_max);
         let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
@@ -277,7 +282,7 @@ impl CountsLaw {
         let cap = (self.duty_cap as i32) << DUTY_FRACTION_BITS;
         let d = clamp(force - back_emf, cap);
         // Truncate toward zero, as the float law's cast does.
-        (if d < 0 { -((-d) >> DUTY_FRACTION_BITS) } else { d >> DUTY_FRACTION_BITS }) as i16
+        ((if d < 0 { -((-d) >> DUTY_FRACTION_BITS) } else { d >> DUTY_FRACTION_BITS }) as i16, force)
     }
 }
 
@@ -286,13 +291,13 @@ fn clamp(v: i32, max: i32) -> i32 {
     if v > max { max } else if v < -max { -max } else { v }
 }
 
-/// 2²⁰/k for k = 2..=8, rounded (k = 1 is a shift; k < n ≤ 9).
-const INVERSE_Q20: [u32; 7] = [524288, 349525, 262144, 209715, 174763, 149797, 131072];
-
-/// n/k in 2⁻¹² (within 10⁻⁵ of it), without a division.
+/// n/k in 2⁻¹², rounded down (under 2⁻¹² from it): one 16-bit division
+/// (n·2¹² ≤ 36 864), run only in the k < n steps after a refill. (A table
+/// of 2²⁰/k did it without a division but cost 28 B of RAM in every
+/// build: the AVR keeps constants in RAM.)
 #[inline]
 fn window_ratio_q12(n: u8, k: u8) -> i32 {
-    if k <= 1 { (n as i32) << 12 } else { ((n as u32 * INVERSE_Q20[(k as usize - 2) % 7]) >> 8) as i32 }
+    if k <= 1 { (n as i32) << 12 } else { (((n as u16) << 12) / k as u16) as i32 }
 }
 
 /// g·s·2⁻¹² in i32: s split into whole counts and a 12-bit fraction, the
@@ -356,5 +361,91 @@ impl CountsWindow {
             self.since_refill += 1;
         }
         (counts.wrapping_sub(self.ring[oldest]), self.since_refill)
+    }
+}
+
+/// The integer law's whole state in the controller: the folded law, the
+/// two count windows, the cart's bias and the latest differences. It takes
+/// the place of the float estimators (the controller holds one or the
+/// other), so choosing it costs no RAM: 144 B on the AVR against their 190.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CountsEstimator {
+    law: CountsLaw,
+    theta: CountsWindow,
+    x: CountsWindow,
+    bias: CartBias,
+    /// The latest sample's counts, their changes over the window and its
+    /// intervals (0: just refilled).
+    theta_counts: i32,
+    x_counts: i32,
+    d_theta: i32,
+    d_x: i32,
+    intervals: u8,
+    /// Newtons per 2⁻¹⁶ duty of the law's force: 1/(d_F·2¹⁶).
+    newton_per_unit: f32,
+}
+
+impl CountsEstimator {
+    /// For `law` folded from `config`.
+    pub const fn new(law: CountsLaw, config: &ControllerConfig) -> Self {
+        let duty_per_n = crate::actuator::ActuatorScales::new(config).duty_per_n;
+        Self {
+            law,
+            newton_per_unit: 1.0 / (duty_per_n * ONE as f32),
+            theta: CountsWindow::new(law.window_intervals),
+            x: CountsWindow::new(law.window_intervals),
+            bias: CartBias { centre_counts: 0, bias: 0 },
+            theta_counts: 0,
+            x_counts: 0,
+            d_theta: 0,
+            d_x: 0,
+            intervals: 0,
+        }
+    }
+
+    pub fn law(&self) -> &CountsLaw {
+        &self.law
+    }
+
+    /// Starts again at these signed counts (the first sample, or a zero
+    /// moved), with the cart re-centred for a cart zero at `cart_offset_m`.
+    pub fn refill(&mut self, config: &ControllerConfig, theta_counts: i32, x_counts: i32, cart_offset_m: f32) {
+        self.theta.refill(theta_counts);
+        self.x.refill(x_counts);
+        self.bias = self.law.cart_bias(config, cart_offset_m);
+        (self.theta_counts, self.x_counts) = (theta_counts, x_counts);
+        (self.d_theta, self.d_x, self.intervals) = (0, 0, 0);
+    }
+
+    /// The pendulum's zero moved by whole turns: `delta` signed counts
+    /// that are not motion.
+    pub fn shift_theta(&mut self, delta: i32) {
+        self.theta.shift(delta);
+    }
+
+    /// Adds one sample's signed counts from the zeros.
+    pub fn update(&mut self, theta_counts: i32, x_counts: i32) {
+        let (d_theta, intervals) = self.theta.update(theta_counts);
+        let (d_x, _) = self.x.update(x_counts);
+        (self.theta_counts, self.x_counts) = (theta_counts, x_counts);
+        (self.d_theta, self.d_x, self.intervals) = (d_theta, d_x, intervals);
+    }
+
+    /// The balancing duty for the latest sample, and the limited force it
+    /// came from in newtons (for the twin: nothing on the AVR reads it).
+    pub fn balance(&self) -> (i16, f32) {
+        let (duty, force) = self.law.duty_and_force(&self.bias, self.theta_counts, self.d_theta, self.x_counts, self.d_x, self.intervals);
+        (duty, force as f32 * self.newton_per_unit)
+    }
+
+    /// θ̇ and ẋ as the float backward difference over the same window
+    /// would give them (within rounding), from the per-count scales and the
+    /// period: what the twin plots and the swing-up uses.
+    pub fn velocities(&self, theta_rad_per_count: f32, x_m_per_count: f32, period_s: f32) -> (f32, f32) {
+        if self.intervals == 0 {
+            return (0.0, 0.0);
+        }
+        let span_s = self.intervals as f32 * period_s;
+        (self.d_theta as f32 * theta_rad_per_count / span_s, self.d_x as f32 * x_m_per_count / span_s)
     }
 }

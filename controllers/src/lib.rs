@@ -25,8 +25,8 @@ pub mod supervisor;
 pub mod swing_up;
 pub mod telemetry;
 
-pub use config::{BalanceOptions, ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
-pub use controller::{BoardInputs, Controller, StepOutput};
+pub use config::{Arithmetic, BalanceOptions, ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use controller::{BoardInputs, BoardOutput, Controller, StepOutput};
 pub use estimator::StateEstimate;
 pub use supervisor::{Event, KillReason, Mode};
 pub use swing_up::SwingUpConfig;

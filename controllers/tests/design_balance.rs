@@ -171,7 +171,7 @@ fn the_tables_round_trip_and_bad_values_are_placed() {
     // [measured]) and half of one duty count.
     assert_eq!(dead_band.coulomb_n, rig.as_measured().unwrap().plant().cart_coulomb_n);
     assert!((dead_band.truncation_n - 0.5 / f64::from(config.derived().actuator.duty_per_n)).abs() < 1e-12);
-    let g = GainsFile { balance: BalanceParams { observer: Some(observer), integral: Some(integral), dead_band: Some(dead_band) }, ..base };
+    let g = GainsFile { balance: BalanceParams { observer: Some(observer), integral: Some(integral), dead_band: Some(dead_band), ..Default::default() }, ..base };
     let text = g.to_toml_string().unwrap();
     for table in ["[balance.observer]", "[balance.integral]", "[balance.dead_band]"] {
         assert!(text.contains(table), "{text}");

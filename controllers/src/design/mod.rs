@@ -27,7 +27,7 @@ pub mod rig_config;
 pub mod swing_up;
 mod validate;
 
-pub use compensation::{BalanceParams, DeadBandParams, IntegralParams, design_lqi};
+pub use compensation::{ArithmeticParam, BalanceParams, DeadBandParams, IntegralParams, design_lqi};
 pub use discretize::{SampledCost, sampled_cost, zoh};
 pub use error::DesignError;
 pub use gains_choice::{GainsChoice, GainsError, ResolvedGains, resolve as resolve_gains, rig_stamp, stamp_mismatch};

@@ -11,7 +11,7 @@ use model::Rig;
 
 use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, TrackingGains};
 use crate::supervisor::MAX_STILL_SAMPLES;
-use crate::{BalanceOptions, ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
+use crate::{Arithmetic, BalanceOptions, ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
 
 /// Why a rig cannot be mapped to the controller's constants: the value at
 /// fault and what was expected.
@@ -248,7 +248,11 @@ fn balance_expr(b: &BalanceOptions, f: fn(f32) -> String) -> String {
         None => "None".to_string(),
         Some(d) => format!("Some(::controllers::compensation::DeadBandFeedForward {{ offset_n: {}, coulomb_n: {}, per_band_n: {} }})", f(d.offset_n), f(d.coulomb_n), f(d.per_band_n)),
     };
-    format!("::controllers::BalanceOptions {{ observer: {observer}, integral: {integral}, dead_band: {dead_band} }}")
+    let arithmetic = match b.arithmetic {
+        Arithmetic::Float => "Float",
+        Arithmetic::Integer => "Integer",
+    };
+    format!("::controllers::BalanceOptions {{ observer: {observer}, integral: {integral}, dead_band: {dead_band}, arithmetic: ::controllers::Arithmetic::{arithmetic} }}")
 }
 
 #[cfg(test)]
