@@ -12,6 +12,8 @@
 #                   must catch both
 #   quiet.elf       `start-running` with the tuned gains
 #                   (model/rigs/seed/gains-quiet.toml, `twin tune`)
+#   quiet-integer.elf  the same K on the integer law
+#                   (gains-quiet-integer.toml: [balance] arithmetic = "integer")
 #   quiet-1khz.elf  the same for the 1 kHz loop (gains-quiet-1khz.toml,
 #                   `twin tune --period 0.001`: the loop runs at 1 ms)
 #   quiet-lqi.elf   `start-running` with the integral action and the
@@ -38,6 +40,7 @@ build() { # name features [env...]
 build startup ""
 build balance start-running
 build quiet start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet.toml"
+build quiet-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-integer.toml"
 build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
 build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi.toml"
 build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"

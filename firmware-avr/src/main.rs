@@ -68,19 +68,15 @@ const fn new_controller() -> Controller {
     Controller::new_running(CONFIG, 0, 0)
 }
 
+/// The gains file's `[balance] arithmetic`, known when the firmware is
+/// built: the step keeps that law's code only (`Controller::step_board`).
+const INTEGER_LAW: bool = matches!(CONFIG.balance.arithmetic, controllers::Arithmetic::Integer);
+
 /// The controller, built at compile time into `.data`. On the loop's stack
 /// it cost its own 576 bytes plus the configuration's image in `.data` and
 /// the temporaries of building it: the RAM never touched was 201 B of 2048
 /// (measured in simavr, docs/firmware.md "RAM, measured").
 static mut CONTROLLER: Controller = new_controller();
-
-/// The integer law folded at compile time (a design that does not fold
-/// fails the build, with the reason in the const-evaluation error).
-#[cfg(feature = "bench-counts-law")]
-const COUNTS_LAW: controllers::counts_law::CountsLaw = match controllers::counts_law::CountsLaw::fold(&CONFIG) {
-    Ok(law) => law,
-    Err(_) => panic!("the gains do not fold into the integer law"),
-};
 
 /// The header, sent once at start-up with polled transmit, byte by byte as
 /// it is encoded: no line buffer on the stack.
@@ -140,14 +136,6 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
     let mut loop_cycles: u16 = 0;
     #[cfg(feature = "bench-encode-cycles")]
     let mut encode_cycles: u16 = 0;
-    #[cfg(feature = "bench-counts-law")]
-    let (mut theta_window, mut x_window, mut law_primed) = (
-        controllers::counts_law::CountsWindow::new(COUNTS_LAW.window_intervals),
-        controllers::counts_law::CountsWindow::new(COUNTS_LAW.window_intervals),
-        false,
-    );
-    #[cfg(feature = "bench-counts-law")]
-    let cart_bias = COUNTS_LAW.cart_bias(&CONFIG, controller.supervisor().zeros().cart_offset_m);
     let mut line = [0u8; if MAX_RECORD_LEN > MAX_EVENT_LEN { MAX_RECORD_LEN } else { MAX_EVENT_LEN }];
     loop {
         // The sample's time stamp is its tick's instant (timer::wait_tick).
@@ -158,29 +146,10 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         let inputs = encoders::read();
         #[cfg(feature = "bench-running")]
         let inputs = encoders::read_bench(seq);
-        let out = controller.step(inputs, now_us);
+        let out = controller.step_board::<INTEGER_LAW>(inputs, now_us);
         timer::set_duty(out.duty);
-        #[cfg(not(any(feature = "bench-loop-cycles", feature = "bench-encode-cycles", feature = "bench-counts-law")))]
+        #[cfg(not(any(feature = "bench-loop-cycles", feature = "bench-encode-cycles")))]
         let step_cycles = timer::cycles_since(start);
-        #[cfg(feature = "bench-counts-law")]
-        let step_cycles = {
-            let _ = start;
-            let zeros = controller.supervisor().zeros();
-            let law_start = timer::count();
-            let p = controllers::encoder::signed_counts(inputs.pendulum_counts, zeros.pendulum_zero_counts, &CONFIG.pendulum_encoder);
-            let c = controllers::encoder::signed_counts(inputs.cart_counts, zeros.cart_zero_counts, &CONFIG.cart_encoder);
-            let (dp, dc, k) = if law_primed {
-                let (dp, k) = theta_window.update(p);
-                (dp, x_window.update(c).0, k)
-            } else {
-                theta_window.refill(p);
-                x_window.refill(c);
-                law_primed = true;
-                (0, 0, 0)
-            };
-            core::hint::black_box(COUNTS_LAW.duty(&cart_bias, p, dp, c, dc, k));
-            timer::cycles_since(law_start)
-        };
         #[cfg(feature = "bench-loop-cycles")]
         let step_cycles = loop_cycles;
         #[cfg(feature = "bench-encode-cycles")]

@@ -92,6 +92,30 @@ fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
     assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
 }
 
+/// Step 13's budget for the RUNNING step, in cycles (issue 17, item 5).
+const RUNNING_STEP_MEAN_BUDGET: f64 = 2500.0;
+const RUNNING_STEP_MAX_BUDGET: u32 = 3000;
+
+#[test]
+fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
+    let Some(integer) = elf("quiet-integer") else { return };
+    let sil = setup("quiet-balance-integer.toml");
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&integer).unwrap());
+    // The scenario's criteria: steady RMS x ≤ 1 cm, θ ≤ one count.
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    assert!(
+        p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET && p.step_cycles_running_max <= RUNNING_STEP_MAX_BUDGET,
+        "RUNNING step mean {} max {} cycles (budget {RUNNING_STEP_MEAN_BUDGET} / {RUNNING_STEP_MAX_BUDGET})",
+        p.step_cycles_running_mean, p.step_cycles_running_max
+    );
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+    let s = clean_and_agreeing(&o, &pil_trace, &sil);
+    assert!(s.pass, "{:?}", s.criteria);
+    let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
+    assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
+}
+
 #[test]
 fn the_integral_and_dead_band_run_on_the_firmware_within_budget_as_in_sil() {
     let Some(lqi) = elf("quiet-lqi") else { return };

@@ -119,3 +119,42 @@ fn bad_tune_arguments_are_refused() {
         assert!(String::from_utf8_lossy(&out.stderr).contains(expect), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     }
 }
+
+#[test]
+fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
+    let root = test_support::repo_root();
+    let read = |name: &str| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(root.join(name)).unwrap(), name).unwrap();
+    let (float, integer) = (read("model/rigs/seed/gains-quiet.toml"), read("model/rigs/seed/gains-quiet-integer.toml"));
+    // The same design, only the arithmetic differs.
+    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
+    let as_float = controllers::design::GainsFile { balance: float.balance.clone(), ..integer.clone() };
+    assert_eq!(as_float, float, "gains-quiet-integer.toml is gains-quiet.toml with [balance] arithmetic = \"integer\"");
+
+    let dir = scratch("quiet_balance_integer");
+    let run = |scenario: &str, extra: &[&str], name: &str| {
+        let path = dir.join(format!("{name}.json"));
+        let mut args = vec!["run", scenario, "--json", path.to_str().unwrap(), "-q"];
+        args.extend_from_slice(extra);
+        let out = twin(&args);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        json(&path)
+    };
+    let (fx, fth) = steady(&run("scenarios/quiet-balance.toml", &[], "float"));
+    let (ix, ith) = steady(&run("scenarios/quiet-balance-integer.toml", &[], "integer"));
+    assert!(ix <= 0.01 && ith <= COUNT_RAD, "integer law: steady RMS x {ix} m, θ {ith} rad");
+    assert!((ix / fx - 1.0).abs() < 0.1 && (ith / fth - 1.0).abs() < 0.1, "integer {ix} m, {ith} rad vs float {fx} m, {fth} rad");
+    // Through the start-up (homing moves the cart's zero to the switch,
+    // the lift the pendulum's): the law re-centres and balances. With the
+    // builder's K, whose float law passes this scenario (the tuned K does
+    // not, in either arithmetic: the catch from the hand's lift runs it
+    // into the track's end).
+    let builder = std::fs::read_to_string(root.join("model/rigs/seed/gains.toml")).unwrap();
+    let builder_integer = dir.join("gains-integer.toml");
+    std::fs::write(&builder_integer, format!("{builder}\n[balance]\narithmetic = \"integer\"\n")).unwrap();
+    let float_startup = run("scenarios/startup-sequence.toml", &[], "startup-float");
+    let s = run("scenarios/startup-sequence.toml", &["--gains", builder_integer.to_str().unwrap()], "startup-integer");
+    assert_eq!(s["pass"].as_bool(), Some(true), "{s}");
+    assert_eq!(s["balancing_from_s"], float_startup["balancing_from_s"], "the same start-up, caught at the same instant");
+    let (sx, fx) = (s["steady_rms_x_m"].as_f64().unwrap(), float_startup["steady_rms_x_m"].as_f64().unwrap());
+    assert!((sx / fx - 1.0).abs() < 0.1, "builder's limit cycle after the start-up: integer {sx} m, float {fx} m");
+}
