@@ -158,3 +158,35 @@ fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
     let (sx, fx) = (s["steady_rms_x_m"].as_f64().unwrap(), float_startup["steady_rms_x_m"].as_f64().unwrap());
     assert!((sx / fx - 1.0).abs() < 0.1, "builder's limit cycle after the start-up: integer {sx} m, float {fx} m");
 }
+
+#[test]
+fn twin_lqr_integer_law_writes_the_switch_and_refuses_what_it_cannot_hold() {
+    let dir = scratch("quiet_balance_lqr_integer");
+    let file = dir.join("gains.toml");
+    let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,1000,10", "--integer-law", "--out", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let read = |p: &std::path::Path| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(p).unwrap(), "gains").unwrap();
+    let (written, shipped) = (read(&file), read(&test_support::repo_root().join("model/rigs/seed/gains-quiet-integer.toml")));
+    assert_eq!(written.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
+    assert_eq!(written.k, shipped.k, "twin tune's Q, designed again by twin lqr");
+    // It runs as the shipped file does.
+    let summary = dir.join("run.json");
+    let out = twin(&["run", "scenarios/quiet-balance.toml", "--gains", file.to_str().unwrap(), "--json", summary.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    // Refused: with an addition, without a sampled period, with gains too
+    // large for i32 on this rig; nothing written.
+    for (args, expect) in [
+        (vec!["lqr", "--method", "sampled", "--integer-law", "--dead-band"], "cannot be used with"),
+        (vec!["lqr", "--method", "continuous", "--integer-law"], "--integer-law are for a sampled design"),
+        (vec!["lqr", "--method", "sampled", "--q", "1e9,1,1,1", "--r", "1e-6", "--integer-law"], "too large for the integer law"),
+    ] {
+        let refused = dir.join("refused.toml");
+        let mut a = args.clone();
+        a.extend_from_slice(&["--out", refused.to_str().unwrap()]);
+        let out = twin(&a);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expect), "{args:?}: {stderr}");
+        assert!(!refused.exists(), "{args:?} wrote {}", refused.display());
+    }
+}

@@ -93,6 +93,12 @@ pub struct BalanceArgs {
     /// The request at which the whole feed-forward applies, N.
     #[arg(long, value_name = "N", value_parser = parse_positive, default_value_t = DEFAULT_DEAD_BAND_WIDTH_N, requires = "dead_band")]
     pub dead_band_width: f64,
+    /// Balance in integer arithmetic (`[balance] arithmetic = "integer"`):
+    /// K, the force limit and force → duty folded into i32 gains per
+    /// encoder count, a third of the float law's cycles on the AVR. Plain
+    /// state feedback only; a design it cannot hold is refused with the reason.
+    #[arg(long, conflicts_with_all = ["observer", "integral", "dead_band"])]
+    pub integer_law: bool,
 }
 
 impl BalanceArgs {
@@ -123,6 +129,9 @@ impl BalanceArgs {
                 s.push_str(&format!(" --dead-band-width {}", self.dead_band_width));
             }
         }
+        if self.integer_law {
+            s.push_str(" --integer-law");
+        }
         s
     }
 }
@@ -147,11 +156,19 @@ pub(crate) fn design_with_additions(
     args: &BalanceArgs,
 ) -> Result<([f64; 4], design::BalanceParams), TwinError> {
     let mut params = design::BalanceParams::default();
-    if !(args.observer || args.integral.is_some() || args.dead_band) {
+    if !(args.observer || args.integral.is_some() || args.dead_band || args.integer_law) {
         return Ok((k_plain, params));
     }
     let period_s = period_s.ok_or_else(|| TwinError::Input(
-        "--observer, --integral and --dead-band are for a sampled design: use --method sampled (or discrete) with the loop's period".into()))?;
+        "--observer, --integral, --dead-band and --integer-law are for a sampled design: use --method sampled (or discrete) with the loop's period".into()))?;
+    if args.integer_law {
+        params.arithmetic = design::ArithmeticParam::Integer;
+        // Folded here, so a design the integer law cannot hold is refused
+        // before anything is written.
+        let mut config = design::controller_config(rig, k_plain, period_s, design::EstimatorChoice::BackwardDifference)?;
+        params.apply(rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("--integer-law: {e}")))?;
+        return Ok((k_plain, params));
+    }
     let mut k = k_plain;
     if let Some(q_i) = args.integral {
         let (k4, k_i) = design::design_lqi(rig, q, q_i, period_s)?;
