@@ -159,7 +159,7 @@ impl Controller {
     /// A controller of the other arithmetic (only possible if it was not
     /// built from the configuration the board was built for) drives nothing.
     pub fn step_board<const INTEGER_LAW: bool>(&mut self, inputs: BoardInputs, now_us: u32) -> BoardOutput {
-        if matches!(self.estimation, Estimation::Counts(_)) != INTEGER_LAW {
+        if self.estimation.is_integer() != INTEGER_LAW {
             return BoardOutput { duty: 0, mode: self.mode(), event: None };
         }
         let out = if INTEGER_LAW { self.advance::<INTEGER_ONLY>(inputs, now_us) } else { self.advance::<FLOAT_ONLY>(inputs, now_us) };
@@ -175,7 +175,7 @@ impl Controller {
         let integer = match LAW {
             FLOAT_ONLY => false,
             INTEGER_ONLY => true,
-            _ => matches!(self.estimation, Estimation::Counts(_)),
+            _ => self.estimation.is_integer(),
         };
         self.finish_step();
         let config = &self.config;
@@ -354,6 +354,10 @@ struct FloatEstimators {
 }
 
 impl Estimation {
+    const fn is_integer(&self) -> bool {
+        matches!(self, Self::Counts(_))
+    }
+
     /// The count windows' θ̇ and ẋ of the latest sample (the float
     /// estimators return theirs from their update).
     fn velocities(&self, derived: &DerivedConstants, period_s: f32) -> (f32, f32) {

@@ -79,17 +79,25 @@ fn the_flashed_logic_balances_in_simavr_and_follows_sil_through_the_catch() {
     assert!((pm.rms_theta_rad / sm.rms_theta_rad - 1.0).abs() < 0.15, "{pm:?} vs {sm:?}");
 }
 
-#[test]
-fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
-    let Some(quiet) = elf("quiet") else { return };
-    let sil = setup("quiet-balance.toml");
-    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&quiet).unwrap());
-    // The scenario's criteria include the steady RMS of x (1 cm) and θ (one count).
+/// A quiet-balance scenario on `firmware`: it passes its criteria (steady
+/// RMS x ≤ 1 cm, θ ≤ one count) there and in SIL, agrees with SIL, and
+/// the steady RMS x of the two is within 20 %. The PIL outcome, for the
+/// caller's own checks.
+fn quiet_on_firmware(firmware: &Path, scenario: &str) -> RunOutcome {
+    let sil = setup(scenario);
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(firmware).unwrap());
     assert!(o.pass, "{:?}", o.criteria);
     let s = clean_and_agreeing(&o, &pil_trace, &sil);
     assert!(s.pass, "{:?}", s.criteria);
     let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
     assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
+    o
+}
+
+#[test]
+fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
+    let Some(quiet) = elf("quiet") else { return };
+    quiet_on_firmware(&quiet, "quiet-balance.toml");
 }
 
 /// Step 13's budget for the RUNNING step, in cycles (issue 17, item 5).
@@ -99,10 +107,7 @@ const RUNNING_STEP_MAX_BUDGET: u32 = 3000;
 #[test]
 fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
     let Some(integer) = elf("quiet-integer") else { return };
-    let sil = setup("quiet-balance-integer.toml");
-    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&integer).unwrap());
-    // The scenario's criteria: steady RMS x ≤ 1 cm, θ ≤ one count.
-    assert!(o.pass, "{:?}", o.criteria);
+    let o = quiet_on_firmware(&integer, "quiet-balance-integer.toml");
     let p = o.pil.as_ref().unwrap();
     assert!(
         p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET && p.step_cycles_running_max <= RUNNING_STEP_MAX_BUDGET,
@@ -110,10 +115,6 @@ fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
         p.step_cycles_running_mean, p.step_cycles_running_max
     );
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
-    let s = clean_and_agreeing(&o, &pil_trace, &sil);
-    assert!(s.pass, "{:?}", s.criteria);
-    let (pm, sm) = (o.metrics.steady_rms_x_m().unwrap(), s.metrics.steady_rms_x_m().unwrap());
-    assert!((pm / sm - 1.0).abs() < 0.2, "steady RMS x: PIL {pm}, SIL {sm}");
 }
 
 #[test]

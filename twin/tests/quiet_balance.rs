@@ -17,6 +17,12 @@ fn json(path: &std::path::Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// The gains file at `path` (absolute, or from the repository's root).
+fn gains_file(path: impl AsRef<std::path::Path>) -> controllers::design::GainsFile {
+    let path = test_support::repo_root().join(path);
+    controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(&path).unwrap(), &path.display().to_string()).unwrap()
+}
+
 fn steady(summary: &Value) -> (f64, f64) {
     (summary["steady_rms_x_m"].as_f64().unwrap(), summary["steady_rms_theta_rad"].as_f64().unwrap())
 }
@@ -91,8 +97,7 @@ fn twin_tune_writes_the_committed_tuned_gains() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("chosen: Q = diag(") && stdout.contains("SAFE TO FLASH"), "{stdout}");
-    let read = |p: &std::path::Path| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(p).unwrap(), "gains").unwrap();
-    let (written, committed) = (read(&out_file), read(&test_support::repo_root().join("model/rigs/seed/gains-quiet.toml")));
+    let (written, committed) = (gains_file(&out_file), gains_file("model/rigs/seed/gains-quiet.toml"));
     assert_eq!(written.k, committed.k, "model/rigs/seed/gains-quiet.toml is what `twin tune` writes");
     assert!(written.designed_with.starts_with("twin tune"));
     assert!(written.swing_up.is_some(), "the swing-up already in the file is kept");
@@ -105,8 +110,7 @@ fn twin_lqr_out_keeps_the_files_swing_up() {
     std::fs::copy(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml"), &file).unwrap();
     let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,300,1", "--out", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let g = controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(&file).unwrap(), "gains").unwrap();
-    let before = controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml")).unwrap(), "before").unwrap();
+    let (g, before) = (gains_file(&file), gains_file("model/rigs/seed/gains-swingup.toml"));
     assert_ne!(g.k, before.k, "the new design's K");
     assert_eq!(g.swing_up, before.swing_up, "the swing-up kept as it was");
 }
@@ -123,8 +127,7 @@ fn bad_tune_arguments_are_refused() {
 #[test]
 fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
     let root = test_support::repo_root();
-    let read = |name: &str| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(root.join(name)).unwrap(), name).unwrap();
-    let (float, integer) = (read("model/rigs/seed/gains-quiet.toml"), read("model/rigs/seed/gains-quiet-integer.toml"));
+    let (float, integer) = (gains_file("model/rigs/seed/gains-quiet.toml"), gains_file("model/rigs/seed/gains-quiet-integer.toml"));
     // The same design, only the arithmetic differs.
     assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
     let as_float = controllers::design::GainsFile { balance: float.balance.clone(), ..integer.clone() };
@@ -165,8 +168,7 @@ fn twin_lqr_integer_law_writes_the_switch_and_refuses_what_it_cannot_hold() {
     let file = dir.join("gains.toml");
     let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,1000,10", "--integer-law", "--out", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let read = |p: &std::path::Path| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(p).unwrap(), "gains").unwrap();
-    let (written, shipped) = (read(&file), read(&test_support::repo_root().join("model/rigs/seed/gains-quiet-integer.toml")));
+    let (written, shipped) = (gains_file(&file), gains_file("model/rigs/seed/gains-quiet-integer.toml"));
     assert_eq!(written.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
     assert_eq!(written.k, shipped.k, "twin tune's Q, designed again by twin lqr");
     // It runs as the shipped file does.
