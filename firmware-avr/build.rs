@@ -164,7 +164,7 @@ fn main() {
     header_safe("rig id", &rig.id);
     let fingerprint = rig.fingerprint();
     header_safe("rig fingerprint", &fingerprint);
-    let hash = GainsHash::of(&config.gains.k);
+    let hash = GainsHash::of_config(&config);
 
     let mut out = String::new();
     let w = &mut out;
@@ -175,7 +175,7 @@ fn main() {
     writeln!(w, "pub const RIG_ID: &str = {:?};", rig.id).unwrap();
     writeln!(w, "/// `model::Rig::fingerprint` of the rig.").unwrap();
     writeln!(w, "pub const RIG_FINGERPRINT: &str = {fingerprint:?};").unwrap();
-    writeln!(w, "/// `controllers::firmware::GainsHash` of CONFIG.gains.k.").unwrap();
+    writeln!(w, "/// `controllers::firmware::GainsHash::of_config(&CONFIG)`: K and the balancing options.").unwrap();
     writeln!(w, "pub const GAINS_HASH: ::controllers::firmware::GainsHash = ::controllers::firmware::GainsHash(0x{hash});").unwrap();
     writeln!(w, "/// The control period = the PWM period, in CPU cycles and µs.").unwrap();
     writeln!(w, "pub const PERIOD_CYCLES: u32 = {period_cycles};").unwrap();

@@ -7,7 +7,7 @@
 //! - the PWM timer: one PWM period is one control period, and the compare
 //!   value of a duty ([`pwm_compare`]) with the pin's resulting high time
 //!   ([`pwm_high_cycles`]);
-//! - the identity of the gains a firmware runs ([`GainsHash`]);
+//! - the identity of the balancing law a firmware runs ([`GainsHash`]);
 //! - what a firmware can run ([`StartMode`], [`FirmwareNeeds::check`]).
 //!
 //! `no_std` like the rest of the crate: the firmware uses the same constants
@@ -15,6 +15,9 @@
 
 use core::fmt;
 
+use crate::compensation::{DeadBandFeedForward, IntegralAction};
+use crate::config::{Arithmetic, BalanceOptions, ControllerConfig};
+use crate::observer::ObserverGains;
 use crate::supervisor::Mode;
 
 /// The Uno's crystal, Hz.
@@ -113,21 +116,87 @@ pub const fn pwm_high_cycles(magnitude: u32, pwm_max: u32, period_cycles: u32) -
     if high > period_cycles { period_cycles } else { high }
 }
 
-/// The gains a firmware was built with: FNV-1a (32 bit) over the
-/// little-endian bytes of the four f32 gains, as the log header's `gains=`.
+/// The balancing law a firmware was built with, as the log header's
+/// `gains=`: FNV-1a (32 bit) over the little-endian bytes of the four f32
+/// gains, then, only for a law that is more than the seed's, a tag and the
+/// constants of each addition and of the integer arithmetic. The seed's law
+/// (f32, no addition) keeps the hash of K alone, so logs captured on a rig
+/// before the additions existed still name their gains; two firmwares with
+/// one K and different laws (the quiet gains in f32 and folded into
+/// integers, with and without the integral) no longer look the same to the
+/// checks that pair a firmware with a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct GainsHash(pub u32);
 
-impl GainsHash {
-    pub fn of(k: &[f32; 4]) -> GainsHash {
-        let mut h: u32 = 0x811c_9dc5;
-        for g in k {
-            for b in g.to_bits().to_le_bytes() {
-                h ^= b as u32;
-                h = h.wrapping_mul(0x0100_0193);
-            }
+/// FNV-1a, 32 bit, fed field by field.
+struct Fnv1a(u32);
+
+impl Fnv1a {
+    const fn new() -> Self {
+        Fnv1a(0x811c_9dc5)
+    }
+
+    fn byte(&mut self, b: u8) {
+        self.0 ^= b as u32;
+        self.0 = self.0.wrapping_mul(0x0100_0193);
+    }
+
+    fn f32(&mut self, v: f32) {
+        for b in v.to_bits().to_le_bytes() {
+            self.byte(b);
         }
-        GainsHash(h)
+    }
+
+    fn f32s(&mut self, vs: &[f32]) {
+        for v in vs {
+            self.f32(*v);
+        }
+    }
+}
+
+impl GainsHash {
+    /// K alone: the hash of the seed's law, and the first part of every
+    /// other law's.
+    pub fn of(k: &[f32; 4]) -> GainsHash {
+        let mut h = Fnv1a::new();
+        h.f32s(k);
+        GainsHash(h.0)
+    }
+
+    /// The law a controller with these constants runs: K, then each of the
+    /// balancing options that is present, behind its own tag byte so that
+    /// no two sets of options can give one byte string.
+    pub fn of_law(k: &[f32; 4], balance: &BalanceOptions) -> GainsHash {
+        let mut h = Fnv1a::new();
+        h.f32s(k);
+        // Destructured, so that a field added to an addition cannot be left
+        // out of its hash without a compile error.
+        if let Some(ObserverGains { phi, gamma_new, gamma_old, correction, force_per_duty_n, force_per_m_s }) = &balance.observer {
+            h.byte(b'O');
+            phi.iter().for_each(|row| h.f32s(row));
+            h.f32s(gamma_new);
+            h.f32s(gamma_old);
+            correction.iter().for_each(|row| h.f32s(row));
+            h.f32s(&[*force_per_duty_n, *force_per_m_s]);
+        }
+        if let Some(IntegralAction { k_i, period_s, z_limit_m_s }) = &balance.integral {
+            h.byte(b'I');
+            h.f32s(&[*k_i, *period_s, *z_limit_m_s]);
+        }
+        if let Some(DeadBandFeedForward { offset_n, coulomb_n, per_band_n }) = &balance.dead_band {
+            h.byte(b'D');
+            h.f32s(&[*offset_n, *coulomb_n, *per_band_n]);
+        }
+        match balance.arithmetic {
+            Arithmetic::Float => {}
+            Arithmetic::Integer => h.byte(b'Z'),
+        }
+        GainsHash(h.0)
+    }
+
+    /// [`GainsHash::of_law`] of a controller's constants.
+    pub fn of_config(config: &ControllerConfig) -> GainsHash {
+        GainsHash::of_law(&config.gains.k, &config.balance)
     }
 }
 
@@ -222,7 +291,7 @@ impl fmt::Display for Incompatible {
             ),
             Incompatible::Gains { needed, found } => write!(
                 f,
-                "its gains (hash {found}) are not the gains of the run (hash {needed}): build it with those gains (FIRMWARE_GAINS) or give the gains it was built with"
+                "its gains (hash {found}: K and the balancing options, arithmetic included) are not the gains of the run (hash {needed}): build it from the run's gains file (FIRMWARE_GAINS) or give the gains file it was built from"
             ),
         }
     }

@@ -24,7 +24,7 @@ pub fn firmware_controller(header: &HeaderLine, rig: &Rig, gains: &ResolvedGains
     let period_s = header.period_us as f64 * 1e-6;
     let mut config = controller_config(rig, gains.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
     gains.balance.apply(rig, period_s, &mut config).map_err(|e| ReplayError::Input(format!("{}: {e}", gains.source)))?;
-    let hash = GainsHash::of(&config.gains.k);
+    let hash = GainsHash::of_config(&config);
     if hash != header.gains_hash {
         notes.push(format!("the log's gains hash {} differs from {hash} of {}: the twin's controller is not the one flashed", header.gains_hash, gains.source));
     }

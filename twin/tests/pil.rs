@@ -117,6 +117,20 @@ fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
 }
 
+/// One K, two laws: the gains hash in the header tells the float firmware
+/// from the integer one, so neither runs the other's scenario.
+#[test]
+fn a_firmware_with_the_same_k_and_the_other_arithmetic_is_refused() {
+    let (Some(quiet), Some(integer)) = (elf("quiet"), elf("quiet-integer")) else { return };
+    for (scenario, firmware) in [("quiet-balance.toml", &integer), ("quiet-balance-integer.toml", &quiet)] {
+        let path = repo().join("scenarios").join(scenario);
+        let o = twin(&["run", path.to_str().unwrap(), "--firmware", firmware.to_str().unwrap(), "--quiet"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{scenario} on {}: {err}", firmware.display());
+        assert!(err.contains("are not the gains of the run") && err.contains("arithmetic"), "{err}");
+    }
+}
+
 #[test]
 fn the_integral_and_dead_band_run_on_the_firmware_within_budget_as_in_sil() {
     let Some(lqi) = elf("quiet-lqi") else { return };

@@ -82,11 +82,20 @@ impl Campaign {
         let h = self.rig.hardware.as_ref().ok_or_else(|| TwinError::Input(format!("rig '{}': the margins need the hardware profile (rig.toml)", self.rig.id)))?;
         let period_s = self.nominal_period_s();
         let latency_s = nominal_latency_s(h.control.latency_s.value, self.swing_up.is_some(), &self.balance);
-        let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
-        self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
+        let config = self.flashed_config()?;
         let plant = self.rig.as_measured()?;
         let spec = LoopSpec::of_controller(&plant, &config, period_s, latency_s);
         Ok((plant, spec))
+    }
+
+    /// The controller every run flashes: the nominal rig's constants, K and
+    /// the gains file's balancing options, the seed's estimator, at the
+    /// nominal period.
+    fn flashed_config(&self) -> Result<controllers::ControllerConfig, TwinError> {
+        let period_s = self.nominal_period_s();
+        let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
+        self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
+        Ok(config)
     }
 
     /// The control period the margins are judged at: the campaign's
@@ -96,11 +105,12 @@ impl Campaign {
     }
 
     /// A PIL campaign validates the gains a firmware was built with: it
-    /// must start balancing (start-running) and carry the K under validation.
+    /// must start balancing (start-running) and carry the law under
+    /// validation (K and the gains file's balancing options).
     pub fn check_firmware(&self) -> Result<(), TwinError> {
         let Some(elf) = &self.firmware else { return Ok(()) };
         let header = crate::board::pil::read_header(elf)?;
-        let needs = FirmwareNeeds { start: StartMode::Running, gains: Some(GainsHash::of(&self.k.map(|v| v as f32))) };
+        let needs = FirmwareNeeds { start: StartMode::Running, gains: Some(GainsHash::of_config(&self.flashed_config()?)) };
         needs.check(header.start_mode, header.swing_up, header.gains_hash).map_err(|why| {
             TwinError::Input(format!("{}: {why} (a campaign samples balance runs with the K under validation, {})", elf.display(), self.gains_source))
         })

@@ -151,7 +151,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, TwinError> {
 /// same pulse train (like for like) and on the averaged duty. Only a
 /// firmware with the gains SIL runs can be compared with it.
 fn compare_with_sil(sil_setup: &SimSetup, trace: &TrajectoryTrace, firmware_gains: controllers::firmware::GainsHash) -> Result<(Option<Vec<Agreement>>, Option<String>), TwinError> {
-    let sil_gains = sil_setup.config.map(|c| controllers::firmware::GainsHash::of(&c.gains.k));
+    let sil_gains = sil_setup.config.as_ref().map(controllers::firmware::GainsHash::of_config);
     if let Some(h) = sil_gains
         && h != firmware_gains
     {

@@ -256,8 +256,12 @@ impl SimSetup {
         if sc.controller.x_ref_m != 0.0 {
             return Err("the scenario sets controller.x_ref_m; the firmware balances about x = 0".into());
         }
-        let gains = match self.k {
-            Some(k) if self.gains_chosen => Some(GainsHash::of(&k.map(|v| v as f32))),
+        // The law as the firmware would be built from it (K and the gains
+        // file's balancing options); without a hardware profile there is
+        // no firmware to build, only K to name.
+        let gains = match (self.k, &self.config) {
+            (Some(_), Some(config)) if self.gains_chosen => Some(GainsHash::of_config(config)),
+            (Some(k), None) if self.gains_chosen => Some(GainsHash::of(&k.map(|v| v as f32))),
             _ => None,
         };
         Ok(FirmwareNeeds { start, gains })
