@@ -129,6 +129,22 @@ fn a_firmware_with_the_same_k_and_the_other_arithmetic_is_refused() {
         assert_eq!(o.status.code(), Some(2), "{scenario} on {}: {err}", firmware.display());
         assert!(err.contains("are not the gains of the run") && err.contains("arithmetic"), "{err}");
     }
+    // A campaign on the firmware checks the law once, at the nominal
+    // period: the integer ELF is refused with the float gains file...
+    let out = std::env::temp_dir().join(format!("twin-pil-law-{}", std::process::id()));
+    let validate = |elf: &Path, gains: &str| {
+        let gains = repo().join("model/rigs/seed").join(gains);
+        twin(&["validate", "--runs", "2", "--firmware", elf.to_str().unwrap(), "--gains", gains.to_str().unwrap(), "--out", out.to_str().unwrap()])
+    };
+    let o = validate(&integer, "gains-quiet.toml");
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    // ...while an integral's constants, built at each run's sampled clock,
+    // do not refuse the firmware that carries them at the nominal period.
+    if let Some(lqi) = elf("quiet-lqi") {
+        let o = validate(&lqi, "gains-quiet-lqi.toml");
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    std::fs::remove_dir_all(&out).ok();
 }
 
 #[test]

@@ -417,6 +417,12 @@ pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) ->
     let mut setup = SimSetup::prepare(sc, Path::new(&format!("run-{index}")), rig, None)?;
     if let Some(elf) = firmware {
         setup = setup.with_firmware(elf)?;
+        // The firmware's law is checked once, against the law at the
+        // nominal period ([`Campaign::check_firmware`]). A run's own config
+        // is built at its sampled clock, so an integral's or a filter's
+        // constants in it differ from the flashed ones in the last bits,
+        // and its hash with them.
+        setup.gains_chosen = false;
     }
     let o = sim::run(&setup, &mut [])?;
     let m = &o.metrics;

@@ -20,6 +20,8 @@ impl Progress for () {
 
 /// Runs `indices` of `campaign` on `jobs` threads (0: one per core).
 pub fn run_indices(campaign: &Campaign, indices: &[u64], jobs: usize, progress: &dyn Progress) -> Result<Vec<RunRecord>, TwinError> {
+    // The runs on a firmware leave its law to this one check.
+    campaign.check_firmware()?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| TwinError::Input(format!("cannot start {jobs} threads: {e}")))?;
     let total = indices.len() as u64;
     let finished = AtomicU64::new(0);
