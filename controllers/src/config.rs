@@ -7,6 +7,7 @@
 use crate::actuator::ActuatorScales;
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::TrackingGains;
+use crate::catch::CatchGains;
 use crate::compensation::{DeadBandFeedForward, IntegralAction};
 use crate::observer::ObserverGains;
 use crate::swing_up::SwingUpConfig;
@@ -34,6 +35,8 @@ pub struct BalanceOptions {
     /// The arithmetic of plain state feedback: the seed's f32, or the same
     /// law folded into integers per encoder count (`counts_law.rs`).
     pub arithmetic: Arithmetic,
+    /// Other gains for the first moments of balancing (see `catch.rs`).
+    pub catch: Option<CatchGains>,
 }
 
 /// How the balancing law computes K·state and force → duty.
@@ -50,11 +53,11 @@ pub enum Arithmetic {
 
 impl BalanceOptions {
     /// None of them, in f32: the seed firmware's law.
-    pub const NONE: Self = Self { observer: None, integral: None, dead_band: None, arithmetic: Arithmetic::Float };
+    pub const NONE: Self = Self { observer: None, integral: None, dead_band: None, arithmetic: Arithmetic::Float, catch: None };
 
-    /// True for the seed firmware's law: no addition, in f32.
+    /// True for the seed firmware's law: no addition, no catch, in f32.
     pub const fn is_none(&self) -> bool {
-        !self.has_additions() && matches!(self.arithmetic, Arithmetic::Float)
+        !self.has_additions() && self.catch.is_none() && matches!(self.arithmetic, Arithmetic::Float)
     }
 
     /// True when an observer, integral action or dead-band feed-forward is

@@ -217,6 +217,10 @@ impl Controller {
             Estimation::Float(f) if !integer && restart => {
                 f.theta.refill(theta_rad, now_us);
                 f.x.refill(x_m, now_us);
+                // The last restart before balancing is the catch (its zero
+                // shift), or the first step of a board that starts there.
+                f.restarted_us = now_us;
+                f.handed_over = false;
                 (f.theta.velocity(), f.x.velocity())
             }
             Estimation::Float(f) if !integer => (f.theta.update_shared(theta_rad, now_us, &mut f.timing), f.x.update_shared(x_m, now_us, &mut f.timing)),
@@ -242,6 +246,22 @@ impl Controller {
 
         let mut swing_energy = 0.0;
         let balancing = matches!(supervised.command, Command::Balance);
+        // The catch's gains while they hold (the float law: the integer law
+        // refuses a catch, `CountsLaw::fold`).
+        let catch_share = if integer || !balancing {
+            None
+        } else {
+            match (&mut self.estimation, config.balance.catch.as_ref()) {
+                (Estimation::Float(f), Some(c)) if !f.handed_over => match c.share(now_us.wrapping_sub(f.restarted_us)) {
+                    Some(share) => Some(share),
+                    None => {
+                        f.handed_over = true;
+                        None
+                    }
+                },
+                _ => None,
+            }
+        };
         let (duty, force_n) = match supervised.command {
             Command::Balance => match &self.estimation {
                 Estimation::Counts(c) if integer => {
@@ -250,6 +270,26 @@ impl Controller {
                 }
                 Estimation::Float(_) if !integer && config.balance.is_none() => {
                     // The seed firmware's law, operation for operation.
+                    let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
+                    (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
+                }
+                Estimation::Float(_) if !integer && catch_share.is_some() => {
+                    // The catch: the seed's law with the catch's gains. The
+                    // additions wait for the hand-over; the filter is told
+                    // the force, and starts afresh there.
+                    let raw_n = match config.balance.catch {
+                        Some(c) => c.force_raw_n(&config.gains, &estimate, catch_share.unwrap_or(0.0)),
+                        None => 0.0,
+                    };
+                    let force_n = saturate_force_n(raw_n, config.force_limit_n);
+                    let duty = force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator);
+                    if let Some(o) = config.balance.observer.as_ref() {
+                        self.observer.idle(o.applied_force_n(duty, x_dot_m_s));
+                    }
+                    (duty, force_n)
+                }
+                Estimation::Float(_) if !integer && !config.balance.has_additions() => {
+                    // After the catch, without additions: the seed's law.
                     let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
                     (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
                 }
@@ -351,6 +391,11 @@ struct FloatEstimators {
     /// 1/span (and the tracking filter's 1/dt) shared by both estimators,
     /// which sample at the same instants.
     timing: SharedTiming,
+    /// When they last started afresh, µs: the catch's clock.
+    restarted_us: u32,
+    /// The catch's gains have handed over since then (so that the µs clock
+    /// wrapping after 71 minutes of balancing does not bring them back).
+    handed_over: bool,
 }
 
 impl Estimation {
@@ -376,6 +421,8 @@ impl Estimation {
                 theta: VelocityEstimator::new(config.velocity_estimator),
                 x: VelocityEstimator::new(config.velocity_estimator),
                 timing: SharedTiming::new(),
+                restarted_us: 0,
+                handed_over: false,
             }),
             Arithmetic::Integer => match CountsLaw::fold(config) {
                 Ok(law) => Self::Counts(CountsEstimator::new(law, config)),

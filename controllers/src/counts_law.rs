@@ -81,6 +81,8 @@ pub enum CountsFoldError {
     /// The law is plain state feedback: no observer, integral action or
     /// dead-band feed-forward.
     NotPlainStateFeedback,
+    /// The integer law holds one folded K: no catch gains (`catch.rs`).
+    Catch,
     /// A per-count scale, the period, the cart mass, the actuator gain or
     /// the supply is zero, negative or not finite.
     BadScales,
@@ -95,6 +97,7 @@ impl core::fmt::Display for CountsFoldError {
         match self {
             Self::NotBackwardDifference => write!(f, "the integer law needs `estimator = \"backward_difference\"`"),
             Self::NotPlainStateFeedback => write!(f, "the integer law is plain state feedback: no observer, integral action or dead-band feed-forward"),
+            Self::Catch => write!(f, "the integer law folds one K: no [balance.catch] gains (not folded yet)"),
             Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
             Self::Overflow { worst } => write!(
                 f,
@@ -153,6 +156,9 @@ impl CountsLaw {
     pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
         if config.balance.has_additions() {
             return Err(CountsFoldError::NotPlainStateFeedback);
+        }
+        if config.balance.catch.is_some() {
+            return Err(CountsFoldError::Catch);
         }
         let samples = match config.velocity_estimator {
             VelocityEstimatorKind::BackwardDifference { samples } => samples,

@@ -15,6 +15,7 @@
 
 use core::fmt;
 
+use crate::catch::CatchGains;
 use crate::compensation::{DeadBandFeedForward, IntegralAction};
 use crate::config::{Arithmetic, BalanceOptions, ControllerConfig};
 use crate::observer::ObserverGains;
@@ -119,7 +120,7 @@ pub const fn pwm_high_cycles(magnitude: u32, pwm_max: u32, period_cycles: u32) -
 /// The balancing law a firmware was built with, as the log header's
 /// `gains=`: FNV-1a (32 bit) over the little-endian bytes of the four f32
 /// gains, then, only for a law that is more than the seed's, a tag and the
-/// constants of each addition and of the integer arithmetic. The seed's law
+/// constants of each addition, of the integer arithmetic and of the catch. The seed's law
 /// (f32, no addition) keeps the hash of K alone, so logs captured on a rig
 /// before the additions existed still name their gains; two firmwares with
 /// one K and different laws (the quiet gains in f32 and folded into
@@ -190,6 +191,11 @@ impl GainsHash {
         match balance.arithmetic {
             Arithmetic::Float => {}
             Arithmetic::Integer => h.byte(b'Z'),
+        }
+        if let Some(CatchGains { k, hold_us, ramp_us }) = &balance.catch {
+            h.byte(b'C');
+            h.f32s(k);
+            hold_us.to_le_bytes().into_iter().chain(ramp_us.to_le_bytes()).for_each(|b| h.byte(b));
         }
         GainsHash(h.0)
     }

@@ -11,6 +11,7 @@
 pub mod design;
 
 pub mod actuator;
+pub mod catch;
 pub mod compensation;
 pub mod config;
 pub mod controller;

@@ -29,10 +29,17 @@ pub fn saturate_force_n(force_n: f32, limit_n: f32) -> f32 {
 /// round identically.
 #[inline]
 pub fn lqr_force_raw_n(gains: &Gains, state: &StateEstimate) -> f32 {
-    let [k_theta, k_theta_dot, k_x, k_x_dot] = gains.k;
+    state_feedback_n(&gains.k, gains.x_ref_m, state)
+}
+
+/// −K·(θ, θ̇, x − x_ref, ẋ) for any K (the catch's, `catch.rs`), in the
+/// order above.
+#[inline]
+pub fn state_feedback_n(k: &[f32; 4], x_ref_m: f32, state: &StateEstimate) -> f32 {
+    let [k_theta, k_theta_dot, k_x, k_x_dot] = *k;
     let feedback = k_theta * state.theta_rad
         + k_theta_dot * state.theta_dot_rad_s
-        + k_x * (state.x_m - gains.x_ref_m)
+        + k_x * (state.x_m - x_ref_m)
         + k_x_dot * state.x_dot_m_s;
     -feedback
 }

@@ -4,6 +4,7 @@
 
 use std::collections::HashSet;
 
+use controllers::catch::CatchGains;
 use controllers::compensation::{DeadBandFeedForward, IntegralAction};
 use controllers::firmware::GainsHash;
 use controllers::observer::ObserverGains;
@@ -26,9 +27,10 @@ fn observer() -> ObserverGains {
 
 const INTEGRAL: IntegralAction = IntegralAction { k_i: -17.3, period_s: 0.002, z_limit_m_s: 0.029 };
 const DEAD_BAND: DeadBandFeedForward = DeadBandFeedForward { offset_n: 0.102, coulomb_n: 0.070, per_band_n: 10.0 };
+const CATCH: CatchGains = CatchGains { k: [9.357_766, 2.052_376, -0.968_795, -1.568_842], hold_us: 1_000_000, ramp_us: 2_000_000 };
 
 fn everything() -> BalanceOptions {
-    BalanceOptions { observer: Some(observer()), integral: Some(INTEGRAL), dead_band: Some(DEAD_BAND), arithmetic: Arithmetic::Float }
+    BalanceOptions { observer: Some(observer()), integral: Some(INTEGRAL), dead_band: Some(DEAD_BAND), arithmetic: Arithmetic::Float, catch: Some(CATCH) }
 }
 
 /// FNV-1a 32 over `bytes`, written out from its definition.
@@ -74,6 +76,7 @@ fn every_option_and_every_constant_in_one_changes_the_hash() {
         ("observer".into(), BalanceOptions { observer: Some(observer()), ..BalanceOptions::NONE }),
         ("integral".into(), BalanceOptions { integral: Some(INTEGRAL), ..BalanceOptions::NONE }),
         ("dead band".into(), BalanceOptions { dead_band: Some(DEAD_BAND), ..BalanceOptions::NONE }),
+        ("catch".into(), BalanceOptions { catch: Some(CATCH), ..BalanceOptions::NONE }),
         // The same three numbers as the integral's, as a dead band: the tag tells them apart.
         (
             "dead band with the integral's numbers".into(),
@@ -111,8 +114,13 @@ fn every_option_and_every_constant_in_one_changes_the_hash() {
     one_flipped("coulomb_n".into(), &|o| flip(&mut o.dead_band.as_mut().unwrap().coulomb_n));
     one_flipped("per_band_n".into(), &|o| flip(&mut o.dead_band.as_mut().unwrap().per_band_n));
     one_flipped("integer".into(), &|o| o.arithmetic = Arithmetic::Integer);
-    // 7 named laws, 32 observer constants, 3 + 3 others, the arithmetic.
-    assert_eq!(variants.len(), 7 + 32 + 6 + 1);
+    for j in 0..4 {
+        one_flipped(format!("catch k[{j}]"), &|o| flip(&mut o.catch.as_mut().unwrap().k[j]));
+    }
+    one_flipped("hold_us".into(), &|o| o.catch.as_mut().unwrap().hold_us ^= 1);
+    one_flipped("ramp_us".into(), &|o| o.catch.as_mut().unwrap().ramp_us ^= 1);
+    // 8 named laws, 32 observer constants, 3 + 3 others, the arithmetic, 6 of the catch.
+    assert_eq!(variants.len(), 8 + 32 + 6 + 1 + 6);
     let mut seen = HashSet::new();
     for (name, o) in &variants {
         let h = GainsHash::of_law(&K, o);

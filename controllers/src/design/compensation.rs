@@ -15,6 +15,7 @@ use model::Rig;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use super::catch::CatchParams;
 use super::error::DesignError;
 use super::lqr::{Method, design, upright_ab};
 use super::observer::{ObserverParams, observer_gains};
@@ -75,11 +76,13 @@ pub struct BalanceParams {
     pub integral: Option<IntegralParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dead_band: Option<DeadBandParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub catch: Option<CatchParams>,
 }
 
 impl BalanceParams {
     pub fn is_empty(&self) -> bool {
-        self.arithmetic.is_float() && self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none()
+        self.arithmetic.is_float() && self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none() && self.catch.is_none()
     }
 
     /// The controller's constants for `rig`, into `config`: the filter at
@@ -103,6 +106,13 @@ impl BalanceParams {
             }
             None => None,
         };
+        config.balance.catch = match &self.catch {
+            Some(p) => {
+                p.check().map_err(|e| format!("balance.catch.{}: {}", e.key, e.message))?;
+                Some(p.gains())
+            }
+            None => None,
+        };
         config.balance.arithmetic = match self.arithmetic {
             ArithmeticParam::Float => Arithmetic::Float,
             ArithmeticParam::Integer => {
@@ -123,7 +133,7 @@ pub struct ParamProblem {
     pub message: String,
 }
 
-fn need(key: &'static str, v: f64, zero_ok: bool) -> Result<(), ParamProblem> {
+pub(super) fn need(key: &'static str, v: f64, zero_ok: bool) -> Result<(), ParamProblem> {
     if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
         Ok(())
     } else {

@@ -15,6 +15,7 @@
 //! * [`rig_config`]: a rig's hardware profile → the controller's constants.
 //! * [`swing_up`]: the gains file's `[swing_up]` → the swing-up's constants.
 
+pub mod catch;
 pub mod compensation;
 pub mod discretize;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod rig_config;
 pub mod swing_up;
 mod validate;
 
+pub use catch::{CatchParams, MAX_CATCH_HOLD_S};
 pub use compensation::{ArithmeticParam, BalanceParams, DeadBandParams, IntegralParams, design_lqi};
 pub use discretize::{SampledCost, sampled_cost, zoh};
 pub use error::DesignError;

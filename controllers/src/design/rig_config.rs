@@ -252,7 +252,11 @@ fn balance_expr(b: &BalanceOptions, f: fn(f32) -> String) -> String {
         Arithmetic::Float => "Float",
         Arithmetic::Integer => "Integer",
     };
-    format!("::controllers::BalanceOptions {{ observer: {observer}, integral: {integral}, dead_band: {dead_band}, arithmetic: ::controllers::Arithmetic::{arithmetic} }}")
+    let catch = match &b.catch {
+        None => "None".to_string(),
+        Some(c) => format!("Some(::controllers::catch::CatchGains {{ k: [{}], hold_us: {}, ramp_us: {} }})", list(&c.k), c.hold_us, c.ramp_us),
+    };
+    format!("::controllers::BalanceOptions {{ observer: {observer}, integral: {integral}, dead_band: {dead_band}, arithmetic: ::controllers::Arithmetic::{arithmetic}, catch: {catch} }}")
 }
 
 #[cfg(test)]
