@@ -99,6 +99,18 @@ pub struct BalanceArgs {
     /// state feedback only; a design it cannot hold is refused with the reason.
     #[arg(long, conflicts_with_all = ["observer", "integral", "dead_band"])]
     pub integer_law: bool,
+    /// Catch with the K of this gains file (the rig's own gains.toml, say)
+    /// and hand over to the design after `--catch-hold` seconds
+    /// (`[balance.catch]`): the quiet designs lose a pendulum lifted by
+    /// hand, gentle gains do not (docs/quiet-balance.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "integer_law")]
+    pub catch_gains: Option<PathBuf>,
+    /// How long the catch's gains hold, s.
+    #[arg(long, value_name = "S", value_parser = parse_positive, default_value_t = DEFAULT_CATCH_HOLD_S, requires = "catch_gains")]
+    pub catch_hold: f64,
+    /// Then how long K takes to go from the catch's to the design's, s.
+    #[arg(long, value_name = "S", value_parser = parse_non_negative, default_value_t = DEFAULT_CATCH_RAMP_S, requires = "catch_gains")]
+    pub catch_ramp: f64,
 }
 
 impl BalanceArgs {
@@ -132,7 +144,29 @@ impl BalanceArgs {
         if self.integer_law {
             s.push_str(" --integer-law");
         }
+        if let Some(f) = &self.catch_gains {
+            s.push_str(&format!(" --catch-gains {}", f.display()));
+            if self.catch_hold != DEFAULT_CATCH_HOLD_S {
+                s.push_str(&format!(" --catch-hold {}", self.catch_hold));
+            }
+            if self.catch_ramp != DEFAULT_CATCH_RAMP_S {
+                s.push_str(&format!(" --catch-ramp {}", self.catch_ramp));
+            }
+        }
         s
+    }
+
+    /// `[balance.catch]` from `--catch-gains` (its K, checked against the
+    /// rig's stamp as any gains file is) and `--catch-hold`.
+    fn catch(&self, rig: &model::Rig) -> Result<Option<design::CatchParams>, TwinError> {
+        let Some(path) = &self.catch_gains else { return Ok(None) };
+        let g = design::resolve_gains(rig, &[design::GainsChoice::File(Some(path))])?;
+        if let Some(why) = &g.mismatch {
+            return Err(TwinError::Input(format!("--catch-gains {}: {why}", path.display())));
+        }
+        let p = design::CatchParams { k: g.k, hold_s: self.catch_hold, ramp_s: self.catch_ramp, from: Some(path.display().to_string()) };
+        p.check().map_err(|e| TwinError::Input(format!("--catch-gains {}: balance.catch.{}: {}", path.display(), e.key, e.message)))?;
+        Ok(Some(p))
     }
 }
 
@@ -141,6 +175,21 @@ impl BalanceArgs {
 pub const DEFAULT_INTEGRAL_LIMIT_N: f64 = 0.5;
 /// The feed-forward's band unless told: 0.1 N, about a duty count and a half.
 pub const DEFAULT_DEAD_BAND_WIDTH_N: f64 = 0.1;
+/// The catch's hold and the hand-over's ramp unless told: 1 s and 2 s, so
+/// the design balances alone from 3 s, before the steady window (5 s after
+/// the catch). With gains-quiet.toml's K and the builder's as the catch,
+/// every hold and ramp tried (hold 0.5–2 s, ramp 2–4 s) caught the four
+/// hand lifts of docs/quiet-balance.md in SIL. In 1000-run campaigns
+/// (`twin validate --plant analytic --duration 20`, seed 1), a 2 s hold
+/// lost 3–5 runs at the track limit, and a hold of 1 s or less lost none.
+/// Without a ramp (2 s hold) 43 were lost.
+pub const DEFAULT_CATCH_HOLD_S: f64 = 1.0;
+pub const DEFAULT_CATCH_RAMP_S: f64 = 2.0;
+
+fn parse_non_negative(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(format!("{v}: expected a finite number ≥ 0")) }
+}
 
 fn parse_positive(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
@@ -155,7 +204,7 @@ pub(crate) fn design_with_additions(
     period_s: Option<f64>,
     args: &BalanceArgs,
 ) -> Result<([f64; 4], design::BalanceParams), TwinError> {
-    let mut params = design::BalanceParams::default();
+    let mut params = design::BalanceParams { catch: args.catch(rig)?, ..Default::default() };
     if !(args.observer || args.integral.is_some() || args.dead_band || args.integer_law) {
         return Ok((k_plain, params));
     }
@@ -285,6 +334,7 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
             "observer": balance.observer.as_ref().map(|o| json!({"force_sd_n": o.force_sd_n, "torque_sd_n_m": o.torque_sd_n_m, "theta_sd_rad": o.theta_sd_rad, "x_sd_m": o.x_sd_m, "latency_s": o.latency_s, "disturbance_n_per_sqrt_s": o.disturbance_n_per_sqrt_s, "correction": o.correction})),
             "integral": balance.integral.map(|i| json!({"q_i": i.q_i, "k_i": i.k_i, "limit_n": i.limit_n})),
             "dead_band": balance.dead_band.map(|d| json!({"coulomb_n": d.coulomb_n, "truncation_n": d.truncation_n, "band_n": d.band_n})),
+            "catch": balance.catch.as_ref().map(|c| json!({"k": c.k, "hold_s": c.hold_s, "ramp_s": c.ramp_s, "from": c.from})),
         });
         println!("{}", serde_json::to_string_pretty(&out).map_err(|e| TwinError::Input(e.to_string()))?);
     } else {
@@ -321,6 +371,9 @@ pub fn run(args: &LqrArgs) -> Result<ExitCode, TwinError> {
         }
         if let Some(d) = &balance.dead_band {
             println!("  dead band: {:.4} N friction + {:.4} N truncation over a {} N band", d.coulomb_n, d.truncation_n, d.band_n);
+        }
+        if let Some(c) = &balance.catch {
+            println!("  catch: K = [{}] from {} for {} s after the catch, then over {} s to the design's", c.k.map(|v| format!("{v:.6}")).join(", "), c.from.as_deref().unwrap_or("?"), c.hold_s, c.ramp_s);
         }
         if let Some(p) = &args.out {
             println!("  wrote {}", p.display());

@@ -1,0 +1,129 @@
+//! The catch (`[balance.catch]`, docs/quiet-balance.md): the tuned designs
+//! lose a pendulum lifted by hand; caught with the builder's gains and
+//! handed over, they keep it and are as quiet as before, across lifts and
+//! across a campaign; `twin lqr --catch-gains` writes the shipped files and
+//! refuses what it cannot hold.
+
+use serde_json::Value;
+use test_support::{repo_root, scratch};
+
+const COUNT_RAD: f64 = 2.0 * std::f64::consts::PI / 1024.0;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    test_support::run(env!("CARGO_BIN_EXE_twin"), args)
+}
+
+fn json(path: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn gains_file(path: &std::path::Path) -> controllers::design::GainsFile {
+    controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(path).unwrap(), &path.display().to_string()).unwrap()
+}
+
+/// The shipped start-up sequence, and the same with lifts of 1.5, 2 and
+/// 3 s that the hand lets go of as they end (written into `dir`).
+fn lifts(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let shipped = repo_root().join("scenarios/startup-sequence.toml");
+    let text = std::fs::read_to_string(&shipped).unwrap();
+    let mut out = vec![shipped];
+    for lift_s in [1.5, 2.0, 3.0] {
+        let release = 12.0 + lift_s;
+        let variant = text
+            .replace("lift_duration_s = 1.5", &format!("lift_duration_s = {lift_s}"))
+            .replace("release_s = 13.55", &format!("release_s = {release}"))
+            .replace("duration_s = 22.0", "duration_s = 24.0")
+            .replace("running_by_s = 14.0", "running_by_s = 16.0");
+        assert!(variant.contains(&format!("release_s = {release}")), "the shipped scenario's hand changed: update this test");
+        let path = dir.join(format!("lift-{lift_s}.toml"));
+        std::fs::write(&path, variant).unwrap();
+        out.push(path);
+    }
+    out
+}
+
+#[test]
+fn the_tuned_designs_lose_a_hand_lift_and_keep_it_when_caught_gently() {
+    let dir = scratch("catch_lifts");
+    let seed = repo_root().join("model/rigs/seed");
+    for scenario in lifts(&dir) {
+        let s = scenario.to_str().unwrap();
+        for (alone, caught) in [("gains-quiet.toml", "gains-quiet-catch.toml"), ("gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml")] {
+            let out = twin(&["run", s, "--gains", seed.join(alone).to_str().unwrap(), "-q"]);
+            assert_eq!(out.status.code(), Some(1), "{alone} on {s}: expected to lose the pendulum (max |θ| or the track end)");
+            let summary = dir.join("caught.json");
+            let out = twin(&["run", s, "--gains", seed.join(caught).to_str().unwrap(), "--json", summary.to_str().unwrap(), "-q"]);
+            assert_eq!(out.status.code(), Some(0), "{caught} on {s}: {}", String::from_utf8_lossy(&out.stderr));
+            let v = json(&summary);
+            let (x, th) = (v["steady_rms_x_m"].as_f64().unwrap(), v["steady_rms_theta_rad"].as_f64().unwrap());
+            assert!(x <= 0.01 && th <= COUNT_RAD, "{caught} on {s}: steady RMS x {x} m, θ {th} rad");
+            assert!(v["max_abs_theta_rad"].as_f64().unwrap() < 0.1, "{caught} on {s}: the catch stays gentle");
+        }
+    }
+}
+
+#[test]
+fn the_caught_lqi_design_is_safe_and_quiet_across_a_campaign() {
+    let dir = scratch("catch_campaign");
+    for (name, tap) in [("no-tap", "0"), ("tap", "0.01")] {
+        let path = dir.join(format!("{name}.json"));
+        let out = twin(&[
+            "validate", "--plant", "analytic", "--gains", "model/rigs/seed/gains-quiet-lqi-catch.toml", "--runs", "1000", "--duration", "20", "--tap", tap,
+            "--json", path.to_str().unwrap(), "--out", dir.join(name).to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stdout));
+        let r = json(&path);
+        assert_eq!(r["passed"].as_u64(), Some(1000), "{name}");
+        let p95 = |m: &str| r["distributions"][m]["p95"].as_f64().unwrap();
+        assert!(p95("steady_rms_x_m") <= 0.01, "{name}: p95 steady RMS x {}", p95("steady_rms_x_m"));
+        if tap == "0" {
+            assert!(p95("steady_rms_theta_rad") <= COUNT_RAD, "p95 steady RMS θ {}", p95("steady_rms_theta_rad"));
+        }
+    }
+}
+
+#[test]
+fn twin_lqr_catch_gains_writes_the_shipped_files() {
+    let dir = scratch("catch_lqr");
+    let cases: [(&str, &[&str]); 2] = [
+        ("gains-quiet-catch.toml", &["--q", "1,1,1000,10"]),
+        ("gains-quiet-lqi-catch.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band"]),
+    ];
+    for (shipped, flags) in cases {
+        let out_file = dir.join(shipped);
+        let mut args = vec!["lqr", "--rig", "model/rigs/seed", "--method", "sampled", "--catch-gains", "model/rigs/seed/gains.toml", "--out", out_file.to_str().unwrap()];
+        args.extend_from_slice(flags);
+        let out = twin(&args);
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let (written, committed) = (gains_file(&out_file), gains_file(&repo_root().join("model/rigs/seed").join(shipped)));
+        assert_eq!(written.k, committed.k, "{shipped}");
+        assert_eq!(written.balance, committed.balance, "{shipped}");
+        let catch = written.balance.catch.expect("a catch table");
+        assert_eq!(catch.k, gains_file(&repo_root().join("model/rigs/seed/gains.toml")).k, "the builder's K");
+        assert_eq!((catch.hold_s, catch.ramp_s), (1.0, 2.0));
+    }
+}
+
+#[test]
+fn catch_flags_that_cannot_hold_are_refused() {
+    let dir = scratch("catch_refused");
+    let out_file = dir.join("never.toml");
+    let out = out_file.to_str().unwrap();
+    let builder = "model/rigs/seed/gains.toml";
+    let cases: [(&[&str], &str); 5] = [
+        (&["--catch-gains", builder, "--integer-law"], "--integer-law"),
+        (&["--catch-hold", "1"], "--catch-gains"),
+        (&["--catch-gains", builder, "--catch-hold", "0"], "--catch-hold"),
+        (&["--catch-gains", "model/rigs/pendule-pi/gains.toml"], "--catch-gains model/rigs/pendule-pi/gains.toml"),
+        (&["--catch-gains", "no/such/gains.toml"], "no/such/gains.toml"),
+    ];
+    for (flags, named) in cases {
+        let mut args = vec!["lqr", "--rig", "model/rigs/seed", "--method", "sampled", "--out", out];
+        args.extend_from_slice(flags);
+        let o = twin(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(err.contains(named), "{flags:?}: {err}");
+        assert!(!out_file.exists(), "{flags:?}: nothing is written");
+    }
+}
