@@ -21,6 +21,9 @@
 #   startup-observer.elf  as flashed, balancing with the Kalman filter,
 #                   the integral and the dead band (gains-quiet-observer.toml):
 #                   the filter starts at the catch, as on the rig
+#   startup-quiet.elf  as flashed, with the integral and the dead band,
+#                   caught with the builder's gains and handed over
+#                   (gains-quiet-lqi-catch.toml, [balance.catch])
 # Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -44,6 +47,7 @@ build quiet-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains
 build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
 build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi.toml"
 build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"
+build startup-quiet "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch.toml"
 # K with every sign flipped, stamped for the same rig.
 neg="$out/wrong-sign-gains.toml"
 awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n = split(line, v, ", ");

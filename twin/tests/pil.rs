@@ -181,6 +181,21 @@ fn the_kalman_filter_runs_on_the_flashed_firmware_as_in_sil() {
 }
 
 #[test]
+fn the_quiet_design_caught_gently_runs_the_start_up_on_the_firmware_as_in_sil() {
+    let Some(elf_path) = elf("startup-quiet") else { return };
+    let path = repo().join("scenarios/startup-sequence-quiet.toml");
+    let sil = SimSetup::prepare(&Scenario::load(&path).unwrap(), &path, &Rig::seed(), None).unwrap();
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&elf_path).unwrap());
+    // Homing, the lift, the catch on the builder's gains, the hand-over,
+    // the quiet criteria; every step inside the lead, ≥ 512 B of RAM free.
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    assert_eq!(p.missed_deadlines, 0);
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+    clean_and_agreeing(&o, &pil_trace, &sil);
+}
+
+#[test]
 fn the_1khz_loop_meets_its_cycle_budget_on_the_firmware_and_follows_sil() {
     let Some(fast) = elf("quiet-1khz") else { return };
     let path = repo().join("scenarios/balance-5deg.toml");
