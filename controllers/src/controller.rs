@@ -94,6 +94,13 @@ impl Controller {
         Self::with_supervisor(config, Supervisor::new_swinging(cart_zero_counts, pendulum_upright_counts))
     }
 
+    /// Starts in WaitingLift with θ's zero hanging (see
+    /// [`Supervisor::new_waiting_lift`]): the catch from a hand without the
+    /// homing before it.
+    pub const fn new_waiting_lift(config: ControllerConfig, cart_zero_counts: i32, pendulum_hanging_counts: i32) -> Self {
+        Self::with_supervisor(config, Supervisor::new_waiting_lift(cart_zero_counts, pendulum_hanging_counts))
+    }
+
     const fn with_supervisor(config: ControllerConfig, supervisor: Supervisor) -> Self {
         Self {
             config,

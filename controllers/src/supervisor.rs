@@ -281,6 +281,18 @@ impl Supervisor {
         )
     }
 
+    /// Starts where the start-up sequence ends without a swing-up: homed,
+    /// centred, θ zeroed hanging, motor off until a hand lifts the pendulum
+    /// into the catch window. x = 0 at `cart_zero_counts`, θ = 0 (hanging)
+    /// at `pendulum_hanging_counts`; the catch moves θ's zero half a turn
+    /// to upright, as after the sequence.
+    pub const fn new_waiting_lift(cart_zero_counts: i32, pendulum_hanging_counts: i32) -> Self {
+        Self::with_mode(
+            Mode::WaitingLift,
+            Zeros { cart_zero_counts, cart_offset_m: 0.0, pendulum_zero_counts: pendulum_hanging_counts },
+        )
+    }
+
     const fn with_mode(mode: Mode, zeros: Zeros) -> Self {
         Self {
             mode,

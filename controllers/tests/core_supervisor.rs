@@ -397,3 +397,30 @@ fn counts_an_i16_wrap_apart_are_not_still() {
         assert_eq!(s.mode(), Mode::WaitingStill, "step {k}");
     }
 }
+
+#[test]
+fn started_waiting_for_the_lift_the_motor_is_off_until_the_catch_window_then_the_law_runs() {
+    // Zeroed hanging at 37 counts, the cart's zero at 100 counts.
+    let (cart_zero, hanging) = (100, 37);
+    let mut c = Controller::new_waiting_lift(SEED, cart_zero, hanging);
+    assert_eq!(c.mode(), Mode::WaitingLift);
+    let mut now_us = 0u32;
+    // Swinging about hanging and lifted to 497 counts: still waiting, motor off.
+    for counts in [0, 30, -30, 200, 400, 497, -497] {
+        let out = c.step(inputs(cart_zero + 40, hanging + counts, false), now_us);
+        now_us += PERIOD_US;
+        assert_eq!((out.mode, out.duty, out.event), (Mode::WaitingLift, 0, None), "{counts} counts from hanging");
+    }
+    let out = c.step(inputs(cart_zero + 40, hanging + 498, false), now_us);
+    assert_eq!(out.event, Some(Event::Transition { from: Mode::WaitingLift, to: Mode::Running }));
+    // θ from upright now (498 from hanging is −14 from upright), x from the given zero.
+    assert_eq!(out.estimate.theta_rad, -14.0 * rad_per_count(&SEED.pendulum_encoder));
+    assert_eq!(out.estimate.x_m, counts_to_m(cart_zero + 40, cart_zero, 0.0, &SEED.cart_encoder, SEED.pulley_radius_m));
+    assert_eq!(out.estimate.theta_dot_rad_s, 0.0, "refilled at the catch");
+    let expected = lqr_force_n(&SEED.gains, &out.estimate, SEED.force_limit_n);
+    assert_eq!(out.force_n, expected);
+    assert_eq!(out.duty, force_to_duty(expected, out.estimate.x_dot_m_s, &SEED));
+    // The kill rules of Running apply from there.
+    let out = c.step(inputs(cart_zero + 40, hanging + 512 + 129, false), now_us + PERIOD_US);
+    assert_eq!(out.mode, Mode::Killed(KillReason::Angle));
+}
