@@ -98,6 +98,12 @@ impl SilBoard {
         SilBoard::new(Controller::new_swinging(config, zero_counts.0, zero_counts.1), schedule, latency_ns)
     }
 
+    /// Waiting for the lift (`Controller::new_waiting_lift`): x = 0 and θ =
+    /// 0 (hanging) at `zero_counts` (cart, pendulum).
+    pub fn waiting_lift(config: ControllerConfig, zero_counts: (i32, i32), schedule: TickSchedule, latency_ns: u64) -> SilBoard {
+        SilBoard::new(Controller::new_waiting_lift(config, zero_counts.0, zero_counts.1), schedule, latency_ns)
+    }
+
     /// Reads the world's counts shifted by `offset` (cart, pendulum).
     pub fn with_count_offset(mut self, offset: (i32, i32)) -> SilBoard {
         self.count_offset = offset;

@@ -108,8 +108,11 @@ impl Scenario {
         if !c.x_ref_m.is_finite() {
             return bad("controller.x_ref_m", "expected a finite set-point".to_string());
         }
-        if matches!(c.kind, ControllerKind::Supervisor | ControllerKind::SwingUp) && self.sensors.kind == SensorKind::Ideal {
+        if c.kind.starts_before_balancing() && self.sensors.kind == SensorKind::Ideal {
             return bad("sensors.kind", "the supervisor needs encoders and the limit switch: expected \"encoders\"".to_string());
+        }
+        if c.kind == ControllerKind::WaitingLift && self.hand.is_none() {
+            return bad("hand", "kind = \"waiting-lift\" waits for a hand to lift the pendulum: expected a [hand] table".to_string());
         }
         if c.swing_up && c.kind != ControllerKind::Supervisor {
             return bad("controller.swing_up", "only with kind = \"supervisor\" (the start-up sequence, then the swing-up); kind = \"swing-up\" swings up from t = 0".to_string());

@@ -156,6 +156,30 @@ pub enum ControllerKind {
     /// The swing-up from t = 0, as if the start-up sequence had just zeroed
     /// θ hanging at the centre; the gains file's `[swing_up]`, then the LQR.
     SwingUp,
+    /// The end of the start-up sequence without a swing-up, from t = 0: θ
+    /// zeroed hanging at the centre, the motor off until a `[hand]` lifts
+    /// the pendulum into the catch window, then the LQR (the catch from a
+    /// hand without the 12 s of homing before it).
+    WaitingLift,
+}
+
+impl ControllerKind {
+    /// Its name in a scenario file.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Lqr => "lqr",
+            Self::Supervisor => "supervisor",
+            Self::SwingUp => "swing-up",
+            Self::WaitingLift => "waiting-lift",
+        }
+    }
+
+    /// It runs the supervisor's modes before balancing: it needs the rig's
+    /// hardware, encoders and the motor.
+    pub const fn starts_before_balancing(self) -> bool {
+        matches!(self, Self::Supervisor | Self::SwingUp | Self::WaitingLift)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -275,11 +299,15 @@ pub struct HandSpec {
 fn plus_one() -> f64 {
     1.0
 }
+/// The hand's grip unless a scenario says otherwise.
+pub const HAND_STIFFNESS_N_M_RAD: f64 = 2.0;
+pub const HAND_DAMPING_N_M_S_RAD: f64 = 0.1;
+
 fn hand_kp() -> f64 {
-    2.0
+    HAND_STIFFNESS_N_M_RAD
 }
 fn hand_kd() -> f64 {
-    0.1
+    HAND_DAMPING_N_M_S_RAD
 }
 
 /// Pass criteria; each one absent is not checked.

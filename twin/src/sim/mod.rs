@@ -168,6 +168,12 @@ impl<'s> Sim<'s> {
                     ControllerKind::Lqr => SilBoard::running(config, zero(), schedule, latency_ns),
                     // Zeroed hanging at the centre, pumping from the initial state.
                     ControllerKind::SwingUp => SilBoard::swinging(config, zero(), schedule, latency_ns),
+                    // Zeroed hanging at the centre, waiting for the hand.
+                    ControllerKind::WaitingLift => {
+                        let (cart, _) = zero();
+                        let hanging = clean.clone().read(&State { theta_rad: std::f64::consts::PI, ..State::default() });
+                        SilBoard::waiting_lift(config, (cart, hanging.pendulum_counts), schedule, latency_ns)
+                    }
                     ControllerKind::Supervisor | ControllerKind::None => SilBoard::powered_up(config, schedule, latency_ns),
                 })
             }

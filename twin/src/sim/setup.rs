@@ -108,8 +108,8 @@ impl SimSetup {
         if scenario.sensors.kind == SensorKind::Encoders && c.kind != ControllerKind::None {
             needs_hw("sensors.kind = \"encoders\"")?;
         }
-        if matches!(c.kind, ControllerKind::Supervisor | ControllerKind::SwingUp) {
-            needs_hw(&format!("controller.kind = \"{}\"", if c.kind == ControllerKind::SwingUp { "swing-up" } else { "supervisor" }))?;
+        if c.kind.starts_before_balancing() {
+            needs_hw(&format!("controller.kind = \"{}\"", c.kind.as_str()))?;
             if scenario.plant.actuator != ActuatorKind::Motor {
                 return Err(TwinError::Input(format!("{shown}: the supervisor commands PWM duties: expected plant.actuator = \"motor\"")));
             }
@@ -248,6 +248,7 @@ impl SimSetup {
             ControllerKind::Supervisor if sc.controller.swing_up => StartMode::SwingUp,
             ControllerKind::Supervisor => StartMode::Homing,
             ControllerKind::SwingUp => return Err("starts pumping at t = 0, where no firmware starts: run the start-up sequence instead (controller.kind = \"supervisor\", swing_up = true)".into()),
+            ControllerKind::WaitingLift => return Err("starts waiting for the lift at t = 0, where no firmware starts: run the start-up sequence instead (controller.kind = \"supervisor\")".into()),
             ControllerKind::None => return Err("no controller: nothing for a firmware to run".into()),
         };
         if sc.plant.actuator != ActuatorKind::Motor || sc.sensors.kind != SensorKind::Encoders {
