@@ -52,7 +52,9 @@ fn the_integral_centres_the_cart_the_gains_alone_leave_off_centre() {
 fn twin_tune_with_the_additions_writes_the_committed_design() {
     let dir = scratch("balance_additions_tune");
     let out_file = dir.join("gains.toml");
-    let out = twin(&["tune", "--tap", "0", "--integral", "300", "--dead-band", "--out", out_file.to_str().unwrap()]);
+    // Chosen before the catch from a hand was judged (it loses that catch,
+    // twin/tests/hand_lift.rs): the search that chose it leaves it out.
+    let out = twin(&["tune", "--tap", "0", "--hand-lifts", "0", "--integral", "300", "--dead-band", "--out", out_file.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     let read = |p: &std::path::Path| controllers::design::GainsFile::from_toml_str(&std::fs::read_to_string(p).unwrap(), "gains").unwrap();
@@ -62,7 +64,7 @@ fn twin_tune_with_the_additions_writes_the_committed_design() {
     assert_eq!(written.balance.dead_band, committed.balance.dead_band);
     assert!(written.balance.integral.is_some() && written.balance.dead_band.is_some() && written.balance.observer.is_none());
     let text = std::fs::read_to_string(&out_file).unwrap();
-    assert!(text.contains("--tap 0 --integral 300 --dead-band"), "the header says how: {text}");
+    assert!(text.contains("--tap 0 --hand-lifts 0 --integral 300 --dead-band"), "the header says how: {text}");
 }
 
 fn campaign(dir: &std::path::Path, name: &str, gains: &str, extra: &[&str]) -> Value {

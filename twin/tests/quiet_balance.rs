@@ -93,7 +93,9 @@ fn twin_tune_writes_the_committed_tuned_gains() {
     // Onto a copy of the swing-up design: its [swing_up] table is kept.
     let out_file = dir.join("gains.toml");
     std::fs::copy(test_support::repo_root().join("model/rigs/seed/gains-swingup.toml"), &out_file).unwrap();
-    let out = twin(&["tune", "--out", out_file.to_str().unwrap()]);
+    // Chosen before the catch from a hand was judged: it loses that catch
+    // (twin/tests/hand_lift.rs), so the search that chose it leaves it out.
+    let out = twin(&["tune", "--hand-lifts", "0", "--out", out_file.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("chosen: Q = diag(") && stdout.contains("SAFE TO FLASH"), "{stdout}");

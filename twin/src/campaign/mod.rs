@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TwinError;
 use crate::margins::LoopSpec;
 use crate::rng::Rng;
-use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
+use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, HAND_DAMPING_N_M_S_RAD, HAND_STIFFNESS_N_M_RAD, HandSpec, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
 use crate::sim::{self, SimSetup};
 
 pub mod cross_check;
@@ -116,6 +116,20 @@ impl Campaign {
         })
     }
 
+    /// The same gains on `runs` hand lifts ([`CampaignLimits::hand_lift_for_rig`]),
+    /// on this campaign's plant and loop period, with its |θ| limit.
+    pub fn hand_lifts(&self, runs: u64) -> Campaign {
+        let own = &self.limits;
+        let limits = CampaignLimits {
+            max_abs_theta_rad: own.max_abs_theta_rad,
+            physics_dt_s: own.physics_dt_s,
+            control_period_s: own.control_period_s,
+            plant: own.plant,
+            ..CampaignLimits::hand_lift_for_rig(&self.rig)
+        };
+        Campaign { runs, limits, swing_up: None, ..self.clone() }
+    }
+
     /// The report of `records` (one shard's, or all of them).
     pub fn report(&self, shard: Option<(u64, u64)>, records: Vec<RunRecord>, wall_time_s: f64) -> Report {
         report(self, shard, records, wall_time_s)
@@ -141,7 +155,7 @@ pub struct CampaignLimits {
     /// Pass criteria of every run.
     pub max_abs_x_m: f64,
     pub max_abs_theta_rad: f64,
-    /// Swing-up runs: caught by this time...
+    /// Swing-up runs: caught by this time (hand-lift runs: by the lift's end)...
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub catch_by_s: Option<f64>,
     /// ...and balancing for at least this long at the end.
@@ -157,6 +171,38 @@ pub struct CampaignLimits {
     /// The plant every run steps (absent from a report: rapier).
     #[serde(default, skip_serializing_if = "CampaignPlant::is_rapier")]
     pub plant: CampaignPlant,
+    /// A hand-lift campaign: every run starts hanging, waiting for a hand
+    /// that lifts the pendulum to the catch (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand: Option<HandLimits>,
+}
+
+/// What a hand-lift campaign draws about the hand, each uniformly in
+/// [lo, hi], and which way it lifts (either, evenly).
+///
+/// Not measured from people: the ranges are set about the shipped
+/// start-up sequence's hand (a 1.5 s lift ending 2° short of upright, let
+/// go 50 ms after), out to the lifts the quiet designs were seen to lose
+/// (docs/quiet-balance.md: 1.5–3 s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HandLimits {
+    pub lift_start_s: [f64; 2],
+    pub lift_duration_s: [f64; 2],
+    /// Where the lift ends short of upright, rad (below 0: past it).
+    pub end_offset_rad: [f64; 2],
+    /// How long after the lift ends the hand lets go, s.
+    pub release_after_s: [f64; 2],
+}
+
+impl HandLimits {
+    /// The ranges `twin validate --hand-lift` draws from.
+    pub const DEFAULT: HandLimits =
+        HandLimits { lift_start_s: [0.5, 1.0], lift_duration_s: [1.5, 3.0], end_offset_rad: [0.025, 0.06], release_after_s: [0.0, 0.2] };
+
+    /// The latest the hand can let go, s.
+    pub fn latest_release_s(&self) -> f64 {
+        self.lift_start_s[1] + self.lift_duration_s[1] + self.release_after_s[1]
+    }
 }
 
 /// The plant of a campaign's runs.
@@ -198,6 +244,7 @@ impl Default for CampaignLimits {
             physics_dt_s: None,
             control_period_s: None,
             plant: CampaignPlant::Rapier,
+            hand: None,
         }
     }
 }
@@ -241,6 +288,37 @@ impl CampaignLimits {
     }
 }
 
+impl CampaignLimits {
+    /// A hand-lift campaign's defaults for `rig`: the start-up sequence
+    /// over, the pendulum hanging still and zeroed, the cart within 2 cm of
+    /// the centre; a hand ([`HandLimits::DEFAULT`]) lifts it to the catch;
+    /// [`HAND_LIFT_BALANCE_S`] of balancing after the hand lets go at the
+    /// latest. A run passes when the catch holds: no kill (the track end's
+    /// included, so |x| may use the track up to the kill line) and |θ|
+    /// within the balance campaign's limit. No tap: the question is the
+    /// catch; how the cart then settles is the balance campaign's.
+    pub fn hand_lift_for_rig(rig: &Rig) -> CampaignLimits {
+        let hand = HandLimits::DEFAULT;
+        let balance = CampaignLimits::for_rig(rig);
+        let kill_line_m = rig.hardware.as_ref().map_or(balance.max_abs_x_m, |h| rig.mechanics.travel_half_m - h.safety.kill_margin_m.value);
+        CampaignLimits {
+            duration_s: hand.latest_release_s() + HAND_LIFT_BALANCE_S,
+            initial_theta_rad: 0.0,
+            initial_theta_dot_rad_s: 0.0,
+            initial_x_m: 0.02,
+            initial_x_dot_m_s: 0.0,
+            tap_n_s: 0.0,
+            max_abs_x_m: kill_line_m,
+            hand: Some(hand),
+            ..balance
+        }
+    }
+}
+
+/// A hand-lift run balances at least this long after the latest release, s
+/// (the steady window then holds 5 s or more).
+pub const HAND_LIFT_BALANCE_S: f64 = 10.0;
+
 /// The physics step of swing-up runs: before the seed's catch the rapier
 /// plant drifts 3.1e-2 rad from the RK4 reference at the default 1 ms,
 /// 1.6e-2 at 0.5 ms and 7.7e-3 at 0.25 ms (first order;
@@ -270,13 +348,13 @@ pub struct RunRecord {
     pub time_in_saturation_s: f64,
     /// The criteria it failed.
     pub failed: Vec<String>,
-    /// Swing-up runs: when the (first) catch came, s.
+    /// Swing-up and hand-lift runs: when the (first) catch came, s.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_to_catch_s: Option<f64>,
-    /// Swing-up runs: max |x| over the whole run, m.
+    /// Swing-up and hand-lift runs: max |x| over the whole run, m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub track_used_m: Option<f64>,
-    /// Swing-up runs: how many catches (more than one: a catch was lost).
+    /// Swing-up and hand-lift runs: how many catches (more than one: a catch was lost).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub catches: Option<u32>,
     /// RMS of x and θ from 5 s after the latest catch to the end (absent:
@@ -353,9 +431,13 @@ pub fn sample_scenario(
     let period = nominal_period + rng.uniform(-period_tol, period_tol);
     let nominal_latency = nominal_latency_s(h.control.latency_s.value, swing_up.is_some(), balance);
     let latency = (nominal_latency + rng.uniform(-h.control.latency_s.tol, h.control.latency_s.tol)).clamp(0.0, period);
-    // A swing-up starts about hanging (θ = π from upright); the draws are
-    // the same as a balance run's, in the same order.
-    let theta_about = if swing_up.is_some() { std::f64::consts::PI } else { 0.0 };
+    if swing_up.is_some() && lim.hand.is_some() {
+        return Err(TwinError::Input("a campaign swings up or waits for a hand, not both".into()));
+    }
+    // A swing-up or a hand's lift starts about hanging (θ = π from
+    // upright); the draws are the same as a balance run's, in the same
+    // order, the hand's after them.
+    let theta_about = if swing_up.is_some() || lim.hand.is_some() { std::f64::consts::PI } else { 0.0 };
     let initial = Initial {
         theta_rad: theta_about + rng.uniform(-lim.initial_theta_rad, lim.initial_theta_rad),
         theta_dot_rad_s: rng.uniform(-lim.initial_theta_dot_rad_s, lim.initial_theta_dot_rad_s),
@@ -369,10 +451,21 @@ pub fn sample_scenario(
         seed: rng.next_u64(),
     };
     let tap = Disturbance::PendulumImpulse { at_s: rng.uniform(lim.tap_from_s, lim.tap_to_s), impulse_n_s: rng.uniform(-lim.tap_n_s, lim.tap_n_s) };
-    let (kind, what) = match swing_up {
-        Some(_) => (ControllerKind::SwingUp, "from near hanging, the swing-up, the catch and balancing"),
-        None => (ControllerKind::Lqr, "and a tap"),
+    let hand = lim.hand.map(|hl| {
+        let lift_start_s = rng.uniform(hl.lift_start_s[0], hl.lift_start_s[1]);
+        let lift_duration_s = rng.uniform(hl.lift_duration_s[0], hl.lift_duration_s[1]);
+        let end_offset_rad = rng.uniform(hl.end_offset_rad[0], hl.end_offset_rad[1]);
+        let release_s = lift_start_s + lift_duration_s + rng.uniform(hl.release_after_s[0], hl.release_after_s[1]);
+        let direction = if rng.bernoulli(0.5) { 1.0 } else { -1.0 };
+        HandSpec { lift_start_s, lift_duration_s, release_s, direction, end_offset_rad, stiffness_n_m_rad: HAND_STIFFNESS_N_M_RAD, damping_n_m_s_rad: HAND_DAMPING_N_M_S_RAD }
+    });
+    let (kind, what) = match (swing_up, &hand) {
+        (Some(_), _) => (ControllerKind::SwingUp, "from near hanging, the swing-up, the catch and balancing"),
+        (None, Some(_)) => (ControllerKind::WaitingLift, "hanging still and zeroed, a hand's lift, the catch and balancing"),
+        (None, None) => (ControllerKind::Lqr, "and a tap"),
     };
+    // A hand's lift ends inside the catch window: caught by then.
+    let running_by_s = lim.catch_by_s.or(hand.as_ref().map(|h| h.lift_start_s + h.lift_duration_s));
     Ok(Scenario {
         name: format!("campaign seed {seed} run {index}"),
         description: format!("a Monte Carlo sample of `twin validate`: the rig's parameters within their tolerances, the initial state, sensor noise, loop timing {what}"),
@@ -396,13 +489,13 @@ pub fn sample_scenario(
         },
         sensors,
         disturbances: if lim.tap_n_s > 0.0 { vec![tap] } else { Vec::new() },
-        hand: None,
+        hand,
         overrides,
         criteria: Criteria {
             must_not_be_killed: Some(true),
             max_abs_x_m: Some(lim.max_abs_x_m),
             max_abs_theta_rad: Some(lim.max_abs_theta_rad),
-            running_by_s: lim.catch_by_s,
+            running_by_s,
             balanced_for_s: lim.balanced_for_s,
             ..Criteria::default()
         },
@@ -426,7 +519,8 @@ pub fn run_one(rig: &Rig, sc: &Scenario, index: u64, firmware: Option<&Path>) ->
     }
     let o = sim::run(&setup, &mut [])?;
     let m = &o.metrics;
-    let swings_up = sc.controller.kind == ControllerKind::SwingUp;
+    // Runs that start before balancing keep when and how often they caught.
+    let swings_up = matches!(sc.controller.kind, ControllerKind::SwingUp | ControllerKind::WaitingLift);
     Ok(RunRecord {
         index,
         pass: o.pass,

@@ -175,7 +175,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     distributions.insert("time_in_saturation_s".to_string(), distribution(&col(&|r| Some(r.time_in_saturation_s)), 20));
     distributions.insert("steady_rms_x_m".to_string(), distribution(&col(&|r| r.steady_rms_x_m), 20));
     distributions.insert("steady_rms_theta_rad".to_string(), distribution(&col(&|r| r.steady_rms_theta_rad), 20));
-    if campaign.swing_up.is_some() {
+    if campaign.swing_up.is_some() || campaign.limits.hand.is_some() {
         distributions.insert("time_to_catch_s".to_string(), distribution(&col(&|r| r.time_to_catch_s), 20));
         distributions.insert("track_used_m".to_string(), distribution(&col(&|r| r.track_used_m), 20));
         distributions.insert("catches".to_string(), distribution(&col(&|r| r.catches.map(f64::from)), 20));

@@ -10,7 +10,11 @@
 //! candidate is feasible when every search run passes (the robustness
 //! floor), the margins meet the verdict's rules, and the p95 time at the
 //! duty cap stays under [`MAX_SATURATION_P95_S`] (gains that live at the
-//! cap have no authority left for a disturbance). The lowest J wins.
+//! cap have no authority left for a disturbance). A feasible candidate
+//! then catches a pendulum from a hand's lift in every one of a hand-lift
+//! campaign's runs ([`Campaign::hand_lifts`]), or is not feasible: the
+//! quiet designs first chosen without it lose that catch
+//! (docs/quiet-balance.md). The lowest J wins.
 //!
 //! Measured on the seed (docs/quiet-balance.md): the weight on x is what
 //! moves J, from ≈ 55 mm RMS with the builder's Q = I to ≈ 5 mm.
@@ -45,6 +49,8 @@ pub struct Candidate {
     pub p95_rms_x_m: f64,
     pub p95_rms_theta_rad: f64,
     pub p95_saturation_s: f64,
+    /// The hand lifts' pass rate, when they ran (feasible so far).
+    pub hand_pass_rate: Option<f64>,
     /// J when feasible.
     pub score: Option<f64>,
     /// Why not feasible.
@@ -83,18 +89,32 @@ pub fn judge(q: [f64; 4], k: [f64; 4], balance: design::BalanceParams, report: R
         why_not.push("no steady window in some runs".into());
     }
     let score = why_not.is_empty().then(|| x / TARGET_RMS_X_M + th / theta_count_rad);
-    Candidate { q, k, balance, report, p95_rms_x_m: x, p95_rms_theta_rad: th, p95_saturation_s: sat, score, why_not }
+    Candidate { q, k, balance, report, p95_rms_x_m: x, p95_rms_theta_rad: th, p95_saturation_s: sat, hand_pass_rate: None, score, why_not }
+}
+
+/// Adds a candidate's hand-lift campaign: it must catch at the verdict's
+/// pass rate. (Not every run, as the balance runs must: the builder's
+/// gains, which catch from the builder's hand on the real rig, lose 1 of
+/// 200 drawn lifts at the track end; docs/validate.md.)
+pub fn judge_hand(c: &mut Candidate, hand: &Report) {
+    c.hand_pass_rate = Some(hand.pass_rate);
+    if hand.pass_rate < hand.rules.min_pass_rate {
+        c.why_not.push(format!("{} of {} hand lifts lost", hand.failed, hand.records.len()));
+        c.score = None;
+    }
 }
 
 /// What a candidate's Q designs: K and the balancing additions.
 pub type CandidateDesign<'a> = &'a dyn Fn([f64; 4]) -> Result<([f64; 4], design::BalanceParams), TwinError>;
 
 /// Every candidate's campaign (`base`'s rig, seed, runs and limits; its
-/// gains and additions replaced by `design`'s), each handed to `on_row` as
-/// it ends; the index of the lowest J among the feasible.
+/// gains and additions replaced by `design`'s), then, for one still
+/// feasible, `hand_runs` hand lifts ([`Campaign::hand_lifts`]); each handed
+/// to `on_row` as it ends; the index of the lowest J among the feasible.
 pub fn tune(
     base: &Campaign,
     design: CandidateDesign,
+    hand_runs: u64,
     jobs: usize,
     progress: &dyn Fn(&[f64; 4]) -> Box<dyn Progress>,
     on_row: &mut dyn FnMut(&Candidate),
@@ -108,7 +128,12 @@ pub fn tune(
                 let (k, balance) = design(q)?;
                 let campaign = Campaign { k, gains_source: "tune".into(), firmware: None, balance: balance.clone(), ..base.clone() };
                 let records = run_indices(&campaign, &shard_indices(base.runs, None), jobs, progress(&q).as_ref())?;
-                let row = judge(q, k, balance, campaign.report(None, records, 0.0), unit);
+                let mut row = judge(q, k, balance, campaign.report(None, records, 0.0), unit);
+                if hand_runs > 0 && row.score.is_some() {
+                    let hand = campaign.hand_lifts(hand_runs);
+                    let records = run_indices(&hand, &shard_indices(hand_runs, None), jobs, progress(&q).as_ref())?;
+                    judge_hand(&mut row, &hand.report(None, records, 0.0));
+                }
                 on_row(&row);
                 rows.push(row);
             }

@@ -16,6 +16,9 @@ use crate::campaign::tune::{self, Candidate, MAX_SATURATION_P95_S, TARGET_RMS_X_
 use crate::campaign::{self, Campaign, CampaignLimits, CampaignPlant, VerdictRules};
 use crate::error::TwinError;
 
+/// Hand lifts per feasible candidate unless told.
+pub const DEFAULT_HAND_LIFTS: u64 = 100;
+
 #[derive(Args, Debug)]
 pub struct TuneArgs {
     #[command(flatten)]
@@ -42,6 +45,12 @@ pub struct TuneArgs {
     /// still need a campaign with the tap (`twin validate`) to be trusted.
     #[arg(long, value_name = "N_S")]
     pub tap: Option<f64>,
+    /// Hand lifts each feasible candidate must catch at the verdict's pass
+    /// rate (`twin validate --hand-lift`'s runs; the check runs as many on
+    /// other draws). 0: the catch from a hand is not judged, and the
+    /// chosen gains may lose it.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_HAND_LIFTS)]
+    pub hand_lifts: u64,
     /// Threads (default: all cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
@@ -60,10 +69,11 @@ fn print_row(c: &Candidate) {
     let q = format!("{},{},{},{}", c.q[0], c.q[1], c.q[2], c.q[3]);
     let m = &c.report.margins;
     println!(
-        "{:>16} {:>38} {:>7.1} {:>9.2} {:>9.2} {:>8.3} {:>6} {:>6} {:>8}  {}",
+        "{:>16} {:>38} {:>7.1} {:>7} {:>9.2} {:>9.2} {:>8.3} {:>6} {:>6} {:>8}  {}",
         q,
         format!("[{}]", c.k.map(|v| format!("{v:.2}")).join(", ")),
         100.0 * c.report.pass_rate,
+        c.hand_pass_rate.map_or("—".into(), |p| format!("{:.1}", 100.0 * p)),
         1e3 * c.p95_rms_x_m,
         1e3 * c.p95_rms_theta_rad,
         c.p95_saturation_s,
@@ -119,13 +129,18 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
         TARGET_RMS_X_M * 1e3,
         unit * 1e3
     );
-    println!("{:>16} {:>38} {:>7} {:>9} {:>9} {:>8} {:>6} {:>6} {:>8}", "Q diag", "K", "pass %", "x mm", "θ mrad", "cap s", "PM °", "DM ms", "J");
+    if a.hand_lifts > 0 {
+        println!("then {} hand lifts for each feasible candidate, caught at the verdict's pass rate ('hand %')", a.hand_lifts);
+    } else {
+        println!("--hand-lifts 0: the catch from a hand is not judged (`twin validate --hand-lift` judges the chosen gains)");
+    }
+    println!("{:>16} {:>38} {:>7} {:>7} {:>9} {:>9} {:>8} {:>6} {:>6} {:>8}", "Q diag", "K", "pass %", "hand %", "x mm", "θ mrad", "cap s", "PM °", "DM ms", "J");
     let start = Instant::now();
     let design = |q: [f64; 4]| {
         let k = tune::design_k(&rig, q, period_s)?;
         super::lqr_cmd::design_with_additions(&rig, q, k, Some(period_s), &a.balance)
     };
-    let (rows, best) = tune::tune(&base, &design, jobs, &|_| Box::new(()), &mut print_row)?;
+    let (rows, best) = tune::tune(&base, &design, a.hand_lifts, jobs, &|_| Box::new(()), &mut print_row)?;
     println!("search: {} candidates in {:.1} s", rows.len(), start.elapsed().as_secs_f64());
     let Some(best) = best.map(|i| &rows[i]) else {
         println!("no candidate is feasible: nothing written");
@@ -141,13 +156,32 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
     let cross = cross_check(&check, &records, jobs, &())?;
     let report = check.report(None, records, t0.elapsed().as_secs_f64()).with_cross_check(cross);
     print_report(&report);
-    let checked = tune::judge(best.q, best.k, best.balance.clone(), report.clone(), unit);
+    let mut checked = tune::judge(best.q, best.k, best.balance.clone(), report.clone(), unit);
     println!(
         "  check: p95 steady RMS x {:.2} mm, θ {:.2} mrad; {:.1} s",
         1e3 * checked.p95_rms_x_m,
         1e3 * checked.p95_rms_theta_rad,
         report.wall_time_s.unwrap_or(0.0)
     );
+    // The hand lifts' check on other draws, with their cross-check.
+    let mut safe = report.safe_to_flash;
+    if a.hand_lifts > 0 {
+        let hand = check.hand_lifts(a.hand_lifts);
+        let records = campaign::run_indices(&hand, &campaign::shard_indices(a.hand_lifts, None), jobs, &Shown::new("hand lifts", a.hand_lifts))?;
+        let cross = cross_check(&hand, &records, jobs, &())?;
+        let hand_report = hand.report(None, records, 0.0).with_cross_check(cross);
+        tune::judge_hand(&mut checked, &hand_report);
+        println!(
+            "  hand lifts: {} of {} caught{}",
+            hand_report.passed,
+            hand_report.records.len(),
+            if hand_report.safe_to_flash { "" } else { "; NOT SAFE TO FLASH on them" }
+        );
+        for why in &hand_report.verdict_reasons {
+            println!("    - {why}");
+        }
+        safe &= hand_report.safe_to_flash;
+    }
     if let Some(p) = &a.json {
         write_json(p, &report)?;
     }
@@ -167,21 +201,28 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
             "# LQR gains for rig '{}' chosen by `twin tune --runs {} --confirm {} --seed {} --duration {}{}`:\n\
              # the lowest J = p95 steady RMS x / 1 cm + p95 steady RMS theta / one count over the\n\
              # search's campaigns. Its check on {} other runs: p95 steady RMS x {:.2} mm, theta {:.2} mrad,\n\
-             # pass rate {:.2} %, {}. F = -K (theta, theta_dot, x - x_ref, x_dot).\n",
+             # pass rate {:.2} %{}, {}. F = -K (theta, theta_dot, x - x_ref, x_dot).\n",
             rig.id,
             a.runs,
             a.confirm,
             a.seed,
             a.duration,
-            format!("{}{}{}", a.period.map_or(String::new(), |p| format!(" --period {p}")), a.tap.map_or(String::new(), |t| format!(" --tap {t}")), a.balance.flags()),
+            format!(
+                "{}{}{}{}",
+                a.period.map_or(String::new(), |p| format!(" --period {p}")),
+                a.tap.map_or(String::new(), |t| format!(" --tap {t}")),
+                if a.hand_lifts == DEFAULT_HAND_LIFTS { String::new() } else { format!(" --hand-lifts {}", a.hand_lifts) },
+                a.balance.flags()
+            ),
             a.confirm,
             1e3 * checked.p95_rms_x_m,
             1e3 * checked.p95_rms_theta_rad,
             100.0 * report.pass_rate,
-            if report.safe_to_flash { "SAFE TO FLASH" } else { "NOT SAFE TO FLASH" }
+            checked.hand_pass_rate.map_or(String::new(), |p| format!(", hand lifts caught {:.1} %", 100.0 * p)),
+            if safe { "SAFE TO FLASH" } else { "NOT SAFE TO FLASH" }
         );
         super::lqr_cmd::write_redesigned(path, &header, file)?;
         println!("  wrote {}", path.display());
     }
-    Ok(if report.safe_to_flash { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if safe { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -90,6 +90,12 @@ pub struct CampaignArgs {
     /// gains file's [swing_up], must catch within 15 s and balance 10 s.
     #[arg(long)]
     pub swing_up: bool,
+    /// Validate the catch from a hand: every run starts as the start-up
+    /// sequence ends, hanging still and zeroed; a hand lifts the pendulum
+    /// to the catch (the lift's start, length, end and release drawn,
+    /// either way), then 10 s of balancing after the hand lets go.
+    #[arg(long, conflicts_with_all = ["swing_up", "sweep_q", "firmware"])]
+    pub hand_lift: bool,
     /// The plant of every run: rapier (the twin), or analytic, the fast path
     /// (RK4; every failure and a sample re-run on rapier, see --cross-check).
     #[arg(long, value_enum, default_value_t = PlantArg::Rapier)]
@@ -273,6 +279,12 @@ pub(crate) fn print_report(r: &Report) {
     if let Some(f) = &r.firmware {
         println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
     }
+    if let Some(h) = &r.limits.hand {
+        println!(
+            "  every run: hanging still and zeroed, a hand lifts the pendulum from {}–{} s over {}–{} s (either way, ending {:+}–{:+} rad short of upright), lets go {}–{} s after, the catch, balancing",
+            h.lift_start_s[0], h.lift_start_s[1], h.lift_duration_s[0], h.lift_duration_s[1], h.end_offset_rad[0], h.end_offset_rad[1], h.release_after_s[0], h.release_after_s[1]
+        );
+    }
     println!(
         "  {} runs, seed {}{}: {} passed, {} failed — pass rate {:.2} %",
         r.records.len(),
@@ -381,7 +393,13 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     if rig.hardware.is_none() {
         return Err(TwinError::Input(format!("rig '{}' has no hardware profile: a campaign samples within rig.toml's tolerances; use --rig DIR", rig.id)));
     }
-    let mut limits = if a.swing_up { CampaignLimits::swing_up_for_rig(&rig) } else { CampaignLimits::for_rig(&rig) };
+    let mut limits = if a.swing_up {
+        CampaignLimits::swing_up_for_rig(&rig)
+    } else if a.hand_lift {
+        CampaignLimits::hand_lift_for_rig(&rig)
+    } else {
+        CampaignLimits::for_rig(&rig)
+    };
     for (flag, v, slot) in [("--max-abs-x", a.max_abs_x, &mut limits.max_abs_x_m), ("--max-abs-theta", a.max_abs_theta, &mut limits.max_abs_theta_rad)] {
         if let Some(v) = v {
             if !(v.is_finite() && v > 0.0) {
@@ -396,6 +414,9 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
         }
         if limits.catch_by_s.is_some_and(|c| d < c) {
             return Err(TwinError::Input(format!("--duration {d}: a swing-up run must last past its catch deadline")));
+        }
+        if let Some(h) = limits.hand.filter(|h| d <= h.latest_release_s()) {
+            return Err(TwinError::Input(format!("--duration {d}: a hand-lift run must last past the latest release ({} s)", h.latest_release_s())));
         }
         limits.duration_s = d;
     }
@@ -460,6 +481,9 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     let wall = start.elapsed().as_secs_f64();
     let r = c.report(a.shard, records, wall).with_cross_check(cross);
     print_report(&r);
+    if r.limits.hand.is_none() && r.swing_up.is_none() {
+        println!("  not judged here: the catch from a hand (every run starts balancing near rest); `twin validate --hand-lift` judges it");
+    }
     let steps: f64 = r.records.len() as f64 * limits.duration_s / limits.physics_dt_s.unwrap_or(crate::plant::rapier_plant::DEFAULT_PHYSICS_DT_S);
     let on = if limits.plant.is_rapier() { "rapier" } else { "analytic" };
     println!("  {:.1} s wall for {} runs on the {on} plant: {:.0} runs/s, ≈{:.2e} physics steps/s", runs_wall, r.records.len(), r.records.len() as f64 / runs_wall, steps / runs_wall);
