@@ -127,3 +127,47 @@ fn catch_flags_that_cannot_hold_are_refused() {
         assert!(!out_file.exists(), "{flags:?}: nothing is written");
     }
 }
+
+/// `twin validate` of `gains` (20 runs on the fast path): exit code, report.
+fn validate(dir: &std::path::Path, name: &str, gains: &str) -> (Option<i32>, Value) {
+    let path = dir.join(format!("{name}.json"));
+    let out = twin(&["validate", "--plant", "analytic", "--runs", "20", "--gains", gains, "--json", path.to_str().unwrap(), "--out", dir.join(name).to_str().unwrap()]);
+    (out.status.code(), json(&path))
+}
+
+#[test]
+fn the_catchs_k_and_the_hand_overs_blends_are_judged_as_the_nominal_loop() {
+    let dir = scratch("catch_margins");
+    let (code, caught) = validate(&dir, "caught", "model/rigs/seed/gains-quiet-lqi-catch.toml");
+    assert_eq!(code, Some(0), "{}", caught["verdict_reasons"]);
+    let (_, builders) = validate(&dir, "builders", "model/rigs/seed/gains.toml");
+    let blends = caught["catch_margins"].as_array().expect("the catch's loops");
+    assert_eq!(blends.len(), 4);
+    // Share 1 is the builder's loop: the same K, the same margins.
+    assert_eq!(blends[0]["share"].as_f64(), Some(1.0));
+    assert_eq!(blends[0]["k"], builders["k"]);
+    assert_eq!(blends[0]["margins"], builders["margins"]);
+    assert!(builders.get("catch_margins").is_none(), "no catch, no catch loops");
+    // Every blend is stable, its phase margin between the two ends'.
+    let pm = |m: &Value| m["phase_margin_deg"].as_f64().unwrap();
+    let (catch_pm, own_pm) = (pm(&blends[0]["margins"]), pm(&caught["margins"]));
+    for b in blends {
+        assert_eq!(b["margins"]["stable"], Value::Bool(true), "{b}");
+        let p = pm(&b["margins"]);
+        assert!(p >= own_pm.min(catch_pm) - 1e-9 && p <= own_pm.max(catch_pm) + 1e-9, "share {}: {p}°", b["share"]);
+    }
+
+    // A catch whose K pushes the wrong way is refused on its loop alone.
+    let text = std::fs::read_to_string(repo_root().join("model/rigs/seed/gains-quiet-lqi-catch.toml")).unwrap();
+    let g = gains_file(&repo_root().join("model/rigs/seed/gains-quiet-lqi-catch.toml"));
+    let k = g.balance.catch.unwrap().k;
+    let line = text.lines().filter(|l| l.starts_with("k = [")).nth(1).expect("the catch's k");
+    let flipped = format!("k = [{}]", k.map(|v| format!("{:?}", -v)).join(", "));
+    let wrong = dir.join("wrong-catch.toml");
+    std::fs::write(&wrong, text.replacen(line, &flipped, 1)).unwrap();
+    assert_eq!(gains_file(&wrong).balance.catch.unwrap().k, k.map(|v| -v));
+    let (code, r) = validate(&dir, "wrong", wrong.to_str().unwrap());
+    assert_eq!(code, Some(1));
+    let reasons: Vec<&str> = r["verdict_reasons"].as_array().unwrap().iter().filter_map(Value::as_str).collect();
+    assert!(reasons.iter().any(|w| w.starts_with("the catch's loop at share 1 of its K is unstable")), "{reasons:?}");
+}

@@ -38,7 +38,7 @@ pub mod tune;
 
 pub use merge::merge;
 pub use outputs::write_outputs;
-pub use report::{Distribution, LoopMargins, MAX_RUNS_PER_PROCESS, Report, VerdictRules, distribution, report, shard_indices, shard_len};
+pub use report::{CATCH_SHARES, CatchMargins, Distribution, LoopMargins, MAX_RUNS_PER_PROCESS, Report, VerdictRules, distribution, report, shard_indices, shard_len};
 pub use runner::{Progress, run_indices};
 pub use sweep::{SweepRow, sweep_q};
 

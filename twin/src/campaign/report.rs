@@ -99,6 +99,10 @@ pub struct Report {
     /// Reported, not judged yet (docs/validate.md says why).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loop_margins: Option<LoopMargins>,
+    /// A gains file with a catch: the loops of its K and of the blends on
+    /// the way to the law's ([`CATCH_SHARES`]), judged as the nominal one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub catch_margins: Vec<CatchMargins>,
     pub distributions: BTreeMap<String, Distribution>,
     pub kill_reasons: BTreeMap<String, u64>,
     pub safe_to_flash: bool,
@@ -190,29 +194,25 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
     if pass_rate < rules.min_pass_rate {
         reasons.push(format!("pass rate {:.2} % is below {:.2} %", 100.0 * pass_rate, 100.0 * rules.min_pass_rate));
     }
-    if !mg.stable {
-        reasons.push(format!("the nominal sampled-data loop is unstable (spectral radius {:.4})", mg.spectral_radius));
-    } else {
-        if let Some(db) = mg.gain_margin_lower_db
-            && -db < rules.min_gain_margin_db
-        {
-            reasons.push(format!("gain margin down {:.2} dB is less than {} dB", -db, rules.min_gain_margin_db));
-        }
-        if let Some(db) = mg.gain_margin_upper_db
-            && db < rules.min_gain_margin_db
-        {
-            reasons.push(format!("gain margin up {db:.2} dB is less than {} dB", rules.min_gain_margin_db));
-        }
-        if let Some(pm) = mg.phase_margin_deg
-            && pm < rules.min_phase_margin_deg
-        {
-            reasons.push(format!("phase margin {pm:.1}° is less than {}°", rules.min_phase_margin_deg));
-        }
-        if let Some(dm) = mg.delay_margin_s
-            && dm < rules.min_delay_margin_s
-        {
-            reasons.push(format!("delay margin {:.2} ms is less than {} ms", dm * 1e3, rules.min_delay_margin_s * 1e3));
-        }
+    reasons.extend(margin_reasons(&mg, &rules, None));
+    // The catch's K and each blend of the hand-over, frozen in time: the
+    // law they run is the seed's (no additions), so the same loop.
+    let catch_margins: Vec<CatchMargins> = campaign
+        .balance
+        .catch
+        .as_ref()
+        .map(|c| {
+            CATCH_SHARES
+                .iter()
+                .map(|&share| {
+                    let blended: [f64; 4] = std::array::from_fn(|i| share * c.k[i] + (1.0 - share) * k[i]);
+                    CatchMargins { share, k: blended, margins: margins(rig, &LoopSpec { k: blended, ..judged }) }
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    for c in &catch_margins {
+        reasons.extend(margin_reasons(&c.margins, &rules, Some(&format!("the catch's loop at share {} of its K", c.share))));
     }
     Report {
         rig: rig.id.clone(),
@@ -228,6 +228,7 @@ pub fn report(campaign: &Campaign, shard: Option<(u64, u64)>, mut records: Vec<R
         failed,
         pass_rate,
         margins: mg,
+        catch_margins,
         loop_margins,
         distributions,
         kill_reasons,
@@ -262,4 +263,51 @@ pub fn shard_indices(runs: u64, shard: Option<(u64, u64)>) -> Vec<u64> {
         None => (0..runs).collect(),
         Some((i, n)) => (0..runs).filter(|r| r % n == i).collect(),
     }
+}
+
+/// The shares of the catch's K whose loops are judged: the catch, the
+/// hand-over's quarters, and the law's own (share 0, also judged as the
+/// nominal loop).
+pub const CATCH_SHARES: [f64; 4] = [1.0, 0.75, 0.5, 0.25];
+
+/// The loop of one blend of the catch's K and the law's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CatchMargins {
+    /// The catch's share of K (1: the catch's gains alone).
+    pub share: f64,
+    pub k: [f64; 4],
+    pub margins: Margins,
+}
+
+/// Why `mg` breaks the verdict's margin rules; `other` names a loop
+/// other than the nominal one (the nominal loop's reasons read as they
+/// always have).
+fn margin_reasons(mg: &Margins, rules: &VerdictRules, other: Option<&str>) -> Vec<String> {
+    let mut reasons = Vec::new();
+    let what = other.map_or(String::new(), |w| format!("{w}: "));
+    if !mg.stable {
+        reasons.push(format!("{} is unstable (spectral radius {:.4})", other.unwrap_or("the nominal sampled-data loop"), mg.spectral_radius));
+    } else {
+        if let Some(db) = mg.gain_margin_lower_db
+            && -db < rules.min_gain_margin_db
+        {
+            reasons.push(format!("{what}gain margin down {:.2} dB is less than {} dB", -db, rules.min_gain_margin_db));
+        }
+        if let Some(db) = mg.gain_margin_upper_db
+            && db < rules.min_gain_margin_db
+        {
+            reasons.push(format!("{what}gain margin up {db:.2} dB is less than {} dB", rules.min_gain_margin_db));
+        }
+        if let Some(pm) = mg.phase_margin_deg
+            && pm < rules.min_phase_margin_deg
+        {
+            reasons.push(format!("{what}phase margin {pm:.1}° is less than {}°", rules.min_phase_margin_deg));
+        }
+        if let Some(dm) = mg.delay_margin_s
+            && dm < rules.min_delay_margin_s
+        {
+            reasons.push(format!("{what}delay margin {:.2} ms is less than {} ms", dm * 1e3, rules.min_delay_margin_s * 1e3));
+        }
+    }
+    reasons
 }

@@ -305,6 +305,13 @@ pub(crate) fn print_report(r: &Report) {
     }
     println!("  sampled-data loop at the plant input (K on the per-axis estimator, nominal rig, its period and latency; judged):");
     print_margins(&r.margins);
+    if !r.catch_margins.is_empty() {
+        println!("  the same loop with the catch's K and the hand-over's blends of it (each frozen; judged):");
+        for c in &r.catch_margins {
+            println!("   share {} of the catch's K, K = [{}]:", c.share, c.k.map(|v| format!("{v:.3}")).join(", "));
+            print_margins(&c.margins);
+        }
+    }
     if let Some(l) = &r.loop_margins {
         println!("  the complete flashed loop (estimator, filter, integral, feed-forward; rig as measured; reported, not judged yet):");
         println!("   at the controller's force:");
