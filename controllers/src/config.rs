@@ -32,8 +32,9 @@ pub struct BalanceOptions {
     pub integral: Option<IntegralAction>,
     /// Feed-forward through the dead band (see `compensation.rs`).
     pub dead_band: Option<DeadBandFeedForward>,
-    /// The arithmetic of plain state feedback: the seed's f32, or the same
-    /// law folded into integers per encoder count (`counts_law.rs`).
+    /// The balancing law's arithmetic: the seed's f32, or the same law
+    /// (and its integral and feed-forward) folded into integers per
+    /// encoder count (`counts_law.rs`).
     pub arithmetic: Arithmetic,
     /// Other gains for the first moments of balancing (see `catch.rs`).
     pub catch: Option<CatchGains>,
@@ -46,7 +47,9 @@ pub enum Arithmetic {
     Float,
     /// i32 gains folded per count ([`crate::counts_law::CountsLaw`]):
     /// within one duty count of the float law at a third of its cycles on
-    /// the AVR. Only for plain state feedback on the backward difference;
+    /// the AVR. For state feedback on the backward difference, with or
+    /// without integral action and the dead-band feed-forward (no filter,
+    /// no catch);
     /// [`crate::counts_law::CountsLaw::fold`] says why a design is refused.
     Integer,
 }

@@ -125,9 +125,22 @@ impl Controller {
         }
     }
 
+    /// The integer law's [`Controller::finish_step`]: its integral's sum
+    /// takes the last balancing sample's error. A call of its own, so that
+    /// the float builds' code stays as it was (the firmware calls the one
+    /// its law needs); [`Controller::step`] does it first if nobody did.
+    pub fn finish_integer_step(&mut self) {
+        if let Estimation::Counts(c) = &mut self.estimation {
+            c.finish();
+        }
+    }
+
     /// The integral action's sum, m·s (0 unless balancing with one).
     pub fn integral_m_s(&self) -> f32 {
-        self.integrator.z_m_s()
+        match &self.estimation {
+            Estimation::Counts(c) => c.integral_m_s(self.derived.x_m_per_count, self.config.control_period_s),
+            Estimation::Float(_) => self.integrator.z_m_s(),
+        }
     }
 
     pub fn config(&self) -> &ControllerConfig {
@@ -185,6 +198,9 @@ impl Controller {
             _ => self.estimation.is_integer(),
         };
         self.finish_step();
+        if integer {
+            self.finish_integer_step();
+        }
         let config = &self.config;
         let derived = &self.derived;
         // Positions once, with the zeros before the step: the supervisor's
@@ -270,7 +286,7 @@ impl Controller {
             }
         };
         let (duty, force_n) = match supervised.command {
-            Command::Balance => match &self.estimation {
+            Command::Balance => match &mut self.estimation {
                 Estimation::Counts(c) if integer => {
                     // The same law in integers; its force only for the twin.
                     c.balance()
@@ -361,6 +377,11 @@ impl Controller {
         let duty = if supervised.mode.is_killed() { 0 } else { duty };
         if !balancing {
             self.integrator.reset();
+            if let Estimation::Counts(c) = &mut self.estimation {
+                if integer {
+                    c.reset_integral();
+                }
+            }
             if let Some(gains) = config.balance.observer.as_ref() {
                 self.observer.idle(gains.applied_force_n(duty, x_dot_m_s));
             }

@@ -7,7 +7,8 @@
 //! avrsim's profiler, docs/firmware.md), while an i32 multiply is ≈ 28.
 //! The builder's law stays f32 operation for operation (its golden tests
 //! reproduce what the builder saw); this is the second form for designs
-//! that ask for it.
+//! that ask for it. Integral action and the dead-band feed-forward fold
+//! onto the same scale (`counts_additions.rs`).
 //!
 //! The model. With p the pendulum's signed counts from upright, c the
 //! cart's from its zero, Δp and Δc their changes over the backward
@@ -35,6 +36,7 @@
 //! supervisor has already killed the run.
 
 use crate::config::{ControllerConfig, VelocityEstimatorKind};
+use crate::counts_additions::{AdditionFoldError, CountsDeadBand, CountsIntegral, SUM_FRACTION_BITS};
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, backward_difference_span, next_slot, slot_back};
 
@@ -71,6 +73,10 @@ pub struct CountsLaw {
     pub theta_window_counts_max: i32,
     pub x_counts_max: i32,
     pub x_window_counts_max: i32,
+    /// The integral action and the dead-band feed-forward, when the
+    /// configuration has them (`counts_additions.rs`).
+    pub integral: Option<CountsIntegral>,
+    pub dead_band: Option<CountsDeadBand>,
 }
 
 /// Why a configuration has no integer form.
@@ -78,9 +84,10 @@ pub struct CountsLaw {
 pub enum CountsFoldError {
     /// The law needs the backward difference's whole-period window.
     NotBackwardDifference,
-    /// The law is plain state feedback: no observer, integral action or
-    /// dead-band feed-forward.
-    NotPlainStateFeedback,
+    /// The law has no Kalman filter (its model runs in f32).
+    Observer,
+    /// The integral action's or the feed-forward's constants do not fold.
+    Addition(AdditionFoldError),
     /// The integer law holds one folded K: no catch gains (`catch.rs`).
     Catch,
     /// A per-count scale, the period, the cart mass, the actuator gain or
@@ -96,7 +103,10 @@ impl core::fmt::Display for CountsFoldError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::NotBackwardDifference => write!(f, "the integer law needs `estimator = \"backward_difference\"`"),
-            Self::NotPlainStateFeedback => write!(f, "the integer law is plain state feedback: no observer, integral action or dead-band feed-forward"),
+            Self::Observer => write!(f, "the integer law has no Kalman filter: no [balance.observer] (integral action and the dead-band feed-forward fold)"),
+            Self::Addition(AdditionFoldError::BadScales) => write!(f, "the integral's gain, limit and period and the feed-forward's offset and band must be finite, the gain and the band non-zero"),
+            Self::Addition(AdditionFoldError::TooLarge) => write!(f, "the integral's limit or the feed-forward's offset is too large for the integer law on this rig"),
+            Self::Addition(AdditionFoldError::Coarse) => write!(f, "the integral's gain or the feed-forward's slope folds to under 64 steps on this rig (over 1 % each)"),
             Self::Catch => write!(f, "the integer law folds one K: no [balance.catch] gains (not folded yet)"),
             Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
             Self::Overflow { worst } => write!(
@@ -154,8 +164,8 @@ impl CountsLaw {
     /// Folds `config`'s gains, scales and limits (f64 products of its f32
     /// values, each rounded once), and proves the sums fit an i32.
     pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
-        if config.balance.has_additions() {
-            return Err(CountsFoldError::NotPlainStateFeedback);
+        if config.balance.observer.is_some() {
+            return Err(CountsFoldError::Observer);
         }
         if config.balance.catch.is_some() {
             return Err(CountsFoldError::Catch);
@@ -195,6 +205,20 @@ impl CountsLaw {
         }
         let force_limit = tri!(gain(limit_n * duty_per_n * ONE));
         let duty_cap = crate::actuator::effective_duty_cap(config);
+        let integral = match &config.balance.integral {
+            Some(a) => match CountsIntegral::fold(a.k_i as f64, a.z_limit_m_s as f64, a.period_s as f64, r_x, duty_per_n) {
+                Ok(i) => Some(i),
+                Err(e) => return Err(CountsFoldError::Addition(e)),
+            },
+            None => None,
+        };
+        let dead_band = match &config.balance.dead_band {
+            Some(ff) => match CountsDeadBand::fold(ff.offset_n as f64, ff.per_band_n as f64, duty_per_n) {
+                Ok(d) => Some(d),
+                Err(e) => return Err(CountsFoldError::Addition(e)),
+            },
+            None => None,
+        };
 
         // While balancing, |θ| ≤ the kill angle and |x| ≤ the track's kill
         // limit at every sample in the window (a zero change refills it).
@@ -211,7 +235,15 @@ impl CountsLaw {
             + refill_term(per_theta_window_count, theta_window_counts_max)
             + abs_f64(per_x_count as f64) * x_counts_max as f64
             + refill_term(per_x_window_count, x_window_counts_max)
-            + bias_max;
+            + bias_max
+            + match &integral {
+                Some(i) => i.force_max(),
+                None => 0.0,
+            }
+            + match &dead_band {
+                Some(d) => d.offset as f64,
+                None => 0.0,
+            };
         let stage_two = force_limit as f64 + refill_term(back_emf_per_x_window_count, x_window_counts_max);
         // The refill's scaled differences (up to 9·2¹² times a bound), and
         // the fraction's products in mul_q12 (|g|/16 · 2¹²).
@@ -220,7 +252,12 @@ impl CountsLaw {
         let largest_gain = max3(abs_f64(per_theta_window_count as f64), abs_f64(per_x_window_count as f64), abs_f64(back_emf_per_x_window_count as f64));
         let fraction_product = largest_gain / 16.0 * 4096.0;
         let refill_products = if scaled_difference > fraction_product { scaled_difference } else { fraction_product };
-        let worst = max3(stage_one, stage_two, refill_products);
+        // The integral's sum plus one sample's error (quarters of a count).
+        let sum_step = match &integral {
+            Some(i) => i.sum_max as f64 + (x_counts_max as f64 + 1.0) * (1u32 << SUM_FRACTION_BITS) as f64,
+            None => 0.0,
+        };
+        let worst = max3(stage_one, stage_two, if refill_products > sum_step { refill_products } else { sum_step });
         if !(worst < i32::MAX as f64) {
             return Err(CountsFoldError::Overflow { worst });
         }
@@ -237,6 +274,8 @@ impl CountsLaw {
             theta_window_counts_max,
             x_counts_max,
             x_window_counts_max,
+            integral,
+            dead_band,
         })
     }
 
@@ -250,19 +289,34 @@ impl CountsLaw {
         let from_zero = (config.gains.x_ref_m - offset_m) / m_per_count;
         let centre_counts = libm::roundf(from_zero) as i32;
         let residual_counts = centre_counts as f32 - from_zero;
-        CartBias { centre_counts, bias: libm::roundf(self.per_x_count as f32 * residual_counts) as i32 }
+        CartBias {
+            centre_counts,
+            bias: libm::roundf(self.per_x_count as f32 * residual_counts) as i32,
+            residual_quarters: libm::roundf(residual_counts * (1u32 << SUM_FRACTION_BITS) as f32) as i32,
+        }
     }
 
     /// The signed duty for one step. `theta_counts` and `x_counts` are the
     /// signed counts from the pendulum's upright zero and the cart's zero;
     /// `d_theta`, `d_x` their changes over `intervals` periods of the window
     /// ([`CountsWindow::update`]; 0 right after a refill).
-    pub fn duty(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8) -> i16 {
-        self.duty_and_force(bias, theta_counts, d_theta, x_counts, d_x, intervals).0
+    /// `integral_force` is the integral's force for its sum
+    /// ([`CountsIntegral::force`], 2⁻¹⁶ duty; ignored without one).
+    pub fn duty(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8, integral_force: i32) -> i16 {
+        self.duty_and_force(bias, theta_counts, d_theta, x_counts, d_x, intervals, integral_force).0
+    }
+
+    /// This sample's error for the integral's sum, quarters of a count
+    /// from the set-point (the cart's counts held to the proof's bounds).
+    #[inline]
+    pub fn integral_error(&self, bias: &CartBias, x_counts: i32) -> i32 {
+        let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
+        (c << SUM_FRACTION_BITS) + bias.residual_quarters
     }
 
     /// [`CountsLaw::duty`], and the limited force it came from (2⁻¹⁶ duty).
-    pub fn duty_and_force(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8) -> (i16, i32) {
+    #[allow(clippy::too_many_arguments)]
+    pub fn duty_and_force(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8, integral_force: i32) -> (i16, i32) {
         let p = clamp(theta_counts, self.theta_counts_max);
         let dp = clamp(d_theta, self.theta_window_counts_max);
         let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
@@ -284,7 +338,17 @@ impl CountsLaw {
                 mul_q12(self.back_emf_per_x_window_count, dc),
             )
         };
-        let force = clamp(position + velocity, self.force_limit);
+        // The additions as the float law adds them: the integral to the
+        // request, the feed-forward on the request, then the limit.
+        let request = match &self.integral {
+            Some(_) => position + velocity + integral_force,
+            None => position + velocity,
+        };
+        let request = match &self.dead_band {
+            Some(d) => request + d.force(request),
+            None => request,
+        };
+        let force = clamp(request, self.force_limit);
         let cap = (self.duty_cap as i32) << DUTY_FRACTION_BITS;
         let d = clamp(force - back_emf, cap);
         // Truncate toward zero, as the float law's cast does.
@@ -321,6 +385,9 @@ fn mul_q12(g: i32, s: i32) -> i32 {
 pub struct CartBias {
     pub centre_counts: i32,
     pub bias: i32,
+    /// The same rest of the distance in quarters of a count: the
+    /// integral's error is 4·(c − centre_counts) + this.
+    pub residual_quarters: i32,
 }
 
 /// The backward difference's window in counts: the change of a counter
@@ -388,6 +455,14 @@ pub struct CountsEstimator {
     d_theta: i32,
     d_x: i32,
     intervals: u8,
+    /// The integral's sum (quarters of a count × periods; 0 without
+    /// one, and outside Running), and its force (2⁻¹⁶ duty), worked out
+    /// after the duty is out so that the step only adds it.
+    integral_sum: i32,
+    integral_force: i32,
+    /// Whether the last balancing step's duty sat at the cap (±1, 0), for
+    /// the sum's advance still to come ([`CountsEstimator::finish`]).
+    pending_at_cap: Option<i8>,
     /// Newtons per 2⁻¹⁶ duty of the law's force: 1/(d_F·2¹⁶).
     newton_per_unit: f32,
 }
@@ -401,12 +476,15 @@ impl CountsEstimator {
             newton_per_unit: 1.0 / (duty_per_n * ONE as f32),
             theta: CountsWindow::new(law.window_intervals),
             x: CountsWindow::new(law.window_intervals),
-            bias: CartBias { centre_counts: 0, bias: 0 },
+            bias: CartBias { centre_counts: 0, bias: 0, residual_quarters: 0 },
             theta_counts: 0,
             x_counts: 0,
             d_theta: 0,
             d_x: 0,
             intervals: 0,
+            integral_sum: 0,
+            integral_force: 0,
+            pending_at_cap: None,
         }
     }
 
@@ -440,9 +518,41 @@ impl CountsEstimator {
 
     /// The balancing duty for the latest sample, and the limited force it
     /// came from in newtons (for the twin: nothing on the AVR reads it).
-    pub fn balance(&self) -> (i16, f32) {
-        let (duty, force) = self.law.duty_and_force(&self.bias, self.theta_counts, self.d_theta, self.x_counts, self.d_x, self.intervals);
+    /// The integral's sum takes this sample's error in
+    /// [`CountsEstimator::finish`], as the float law's does after its duty.
+    pub fn balance(&mut self) -> (i16, f32) {
+        let law = &self.law;
+        let (duty, force) = law.duty_and_force(&self.bias, self.theta_counts, self.d_theta, self.x_counts, self.d_x, self.intervals, self.integral_force);
+        if law.integral.is_some() {
+            let cap = law.duty_cap;
+            self.pending_at_cap = Some(if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 });
+        }
         (duty, force as f32 * self.newton_per_unit)
+    }
+
+    /// The work of the last balancing step that can wait until its duty is
+    /// out: the integral's sum takes that sample's error, and its force for
+    /// the next step is worked out (the firmware runs this after the PWM
+    /// write, so it adds no latency; the next step runs it first if nobody
+    /// did). Measured in simavr: with the integral's product in the step,
+    /// the step's mean was 79 cycles more (2 505 against 2 426).
+    pub fn finish(&mut self) {
+        if let (Some(at_cap), Some(i)) = (self.pending_at_cap.take(), self.law.integral.as_ref()) {
+            self.integral_sum = i.advance(self.integral_sum, self.law.integral_error(&self.bias, self.x_counts), at_cap);
+            self.integral_force = i.force(self.integral_sum);
+        }
+    }
+
+    /// Not balancing: the integral starts again from 0.
+    pub fn reset_integral(&mut self) {
+        self.integral_sum = 0;
+        self.integral_force = 0;
+        self.pending_at_cap = None;
+    }
+
+    /// The integral's sum as the float law's z, m·s.
+    pub fn integral_m_s(&self, x_m_per_count: f32, period_s: f32) -> f32 {
+        self.integral_sum as f32 * x_m_per_count * period_s / (1u32 << SUM_FRACTION_BITS) as f32
     }
 
     /// θ̇ and ẋ as the float backward difference over the same window

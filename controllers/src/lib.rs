@@ -15,6 +15,7 @@ pub mod catch;
 pub mod compensation;
 pub mod config;
 pub mod controller;
+pub mod counts_additions;
 pub mod counts_law;
 pub mod encoder;
 pub mod estimator;

@@ -6,7 +6,7 @@
 #![cfg(feature = "design")]
 
 use controllers::counts_law::{CountsLaw, CountsWindow};
-use controllers::design::{ArithmeticParam, BalanceParams, DeadBandParams, EstimatorChoice, controller_config};
+use controllers::design::{ArithmeticParam, BalanceParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};
 use controllers::estimator::TrackingGains;
 use controllers::{Arithmetic, BoardInputs, Controller, ControllerConfig, Mode};
 use model::Rig;
@@ -74,11 +74,11 @@ fn the_controller_runs_the_integer_law_within_a_duty_count_of_the_float_law() {
         let by_hand = if i == 0 {
             theta_window.refill(p);
             x_window.refill(c);
-            law.duty(&bias, p, 0, c, 0, 0)
+            law.duty(&bias, p, 0, c, 0, 0, 0)
         } else {
             let (dp, k) = theta_window.update(p);
             let (dc, _) = x_window.update(c);
-            law.duty(&bias, p, dp, c, dc, k)
+            law.duty(&bias, p, dp, c, dc, k, 0)
         };
         assert_eq!(n.duty, by_hand, "step {i}: the controller's duty is the integer law's");
         assert!((n.duty - f.duty).abs() <= 1, "step {i}: integer {} vs float {}", n.duty, f.duty);
@@ -158,11 +158,17 @@ fn designs_the_integer_law_cannot_hold_are_refused_naming_the_key() {
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::Tracking(TrackingGains::SEED_2MS)).unwrap();
     let e = integer.apply(&rig, 0.002, &mut c).unwrap_err();
     assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("backward_difference"), "{e}");
-    // With a dead-band feed-forward.
+    // With the Kalman filter.
+    let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
+    let filter = design_observer(&rig, &c, 0.002, &rig_noise(&rig, &c).unwrap()).unwrap();
+    let with_filter = BalanceParams { observer: Some(filter.params), ..integer.clone() };
+    let e = with_filter.apply(&rig, 0.002, &mut c).unwrap_err();
+    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("no Kalman filter"), "{e}");
+    // The dead-band feed-forward folds.
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     let with_ff = BalanceParams { dead_band: Some(DeadBandParams::from_rig(&rig, &c, 0.1).unwrap()), ..integer.clone() };
-    let e = with_ff.apply(&rig, 0.002, &mut c).unwrap_err();
-    assert!(e.contains("plain state feedback"), "{e}");
+    with_ff.apply(&rig, 0.002, &mut c).unwrap();
+    assert_eq!(c.balance.arithmetic, Arithmetic::Integer);
     // Gains too large for i32 on this rig.
     let mut c = controller_config(&rig, [1.0e4, 1.0, -1.0, -1.0], 0.002, EstimatorChoice::BackwardDifference).unwrap();
     let e = integer.apply(&rig, 0.002, &mut c).unwrap_err();
@@ -172,4 +178,63 @@ fn designs_the_integer_law_cannot_hold_are_refused_naming_the_key() {
     BalanceParams::default().apply(&rig, 0.002, &mut c).unwrap();
     assert_eq!(c.balance.arithmetic, Arithmetic::Float);
     assert!(c.balance.is_none());
+}
+
+/// model/rigs/seed/gains-quiet-lqi.toml: K, the integral and the dead band.
+const LQI_K: [f64; 4] = [39.13936797460018, 8.115899054473177, -26.83533247152506, -13.677123551285439];
+const LQI_K_I: f64 = -16.442617109854215;
+
+#[test]
+fn the_integral_and_the_feed_forward_run_in_integers_as_the_float_law_runs_them() {
+    let rig = Rig::seed();
+    let mut float_config = controller_config(&rig, LQI_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
+    let additions = BalanceParams {
+        integral: Some(IntegralParams { q_i: 300.0, k_i: LQI_K_I, limit_n: 0.5 }),
+        dead_band: Some(DeadBandParams::from_rig(&rig, &float_config, 0.1).unwrap()),
+        ..Default::default()
+    };
+    let mut integer_config = float_config;
+    additions.apply(&rig, 0.002, &mut float_config).unwrap();
+    BalanceParams { arithmetic: ArithmeticParam::Integer, ..additions }.apply(&rig, 0.002, &mut integer_config).unwrap();
+    assert!(float_config.balance.integral.is_some() && float_config.balance.dead_band.is_some());
+    let mut float = Controller::new_running(float_config, 0, 0);
+    let mut integer = Controller::new_running(integer_config, 0, 0);
+    // The wander's cart roams ±1 500 counts (89 mm), a little off centre:
+    // the integral winds to its limit and the duty sits at the cap in about
+    // half the steps, so the conditional integration runs both ways.
+    let mut wander = Wander { state: 29, p: 0, c: 0, vp: 0, vc: 0 };
+    let (mut differing, mut capped, mut z_max) = (0usize, 0usize, 0.0f32);
+    let (mut allowance, mut cap_differs) = (0.0f32, 0usize);
+    let steps = 20_000u32;
+    for i in 0..steps {
+        let mut inputs = wander.next();
+        inputs.cart_counts += 60;
+        let now_us = i * 2000;
+        let (f, n) = (float.step(inputs, now_us), integer.step(inputs, now_us));
+        assert_eq!((f.mode, n.mode), (Mode::Running, Mode::Running), "step {i}");
+        assert!((n.duty - f.duty).abs() <= 1, "step {i}: integer {} vs float {}", n.duty, f.duty);
+        differing += usize::from(n.duty != f.duty);
+        capped += usize::from(f.duty.abs() >= float_config.duty_cap);
+        // The same sum (m·s), within f32's rounding, except where one law's
+        // duty sat at the cap and the other's did not: the conditional
+        // integration then skipped the sample in one sum only, which can
+        // part them by that sample's T·|x − x_ref| (the clamp at the
+        // limit never parts them more).
+        let at_cap = |d: i16| if d >= float_config.duty_cap { 1 } else if d <= -float_config.duty_cap { -1 } else { 0 };
+        if at_cap(f.duty) != at_cap(n.duty) {
+            allowance += 0.002 * (f.estimate.x_m - float_config.gains.x_ref_m).abs();
+            cap_differs += 1;
+        }
+        // (The integer law's sum advances after its duty is out.)
+        integer.finish_integer_step();
+        let (zf, zn) = (float.integral_m_s(), integer.integral_m_s());
+        assert!((zf - zn).abs() <= allowance + 1e-4 * zf.abs().max(1e-3), "step {i}: z float {zf} vs integer {zn}, allowance {allowance}");
+        z_max = z_max.max(zf.abs());
+    }
+    println!("LQI + feed-forward, integer vs float: {differing} of {steps} duties differ by one count, {capped} at the cap, the cap differs in {cap_differs}, |z| up to {z_max:.3e} m s");
+    assert!(cap_differs * 200 < steps as usize, "{cap_differs} steps part the sums");
+    assert!(differing * 100 < steps as usize, "{differing} of {steps}");
+    assert!(capped > 0 && capped * 4 < steps as usize * 3, "the wander meets the cap in some steps, not all: {capped}");
+    let z_limit = 0.5 / LQI_K_I.abs() as f32;
+    assert!(z_max > 0.5 * z_limit, "the integral winds up: |z| {z_max} of {z_limit}");
 }

@@ -82,13 +82,13 @@ impl IntegerLaw {
     fn refill(&mut self, p: i32, c: i32, offset_m: f32) -> i16 {
         self.theta.refill(p);
         self.x.refill(c);
-        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, 0, c, 0, 0)
+        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, 0, c, 0, 0, 0)
     }
 
     fn step(&mut self, p: i32, c: i32, offset_m: f32) -> i16 {
         let (dp, k) = self.theta.update(p);
         let (dc, _) = self.x.update(c);
-        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, dp, c, dc, k)
+        self.law.duty(&self.law.cart_bias(&self.config, offset_m), p, dp, c, dc, k, 0)
     }
 }
 
@@ -224,7 +224,7 @@ fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
                     let dp = sign(1) * law.theta_window_counts_max / scale;
                     let c = sign(2) * law.x_counts_max;
                     let dc = sign(3) * law.x_window_counts_max / scale;
-                    let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
+                    let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals, 0);
                     let want = reference_duty(&law, bias.bias, p, dp, c, dc, intervals);
                     if intervals == law.window_intervals {
                         assert_eq!(got, want, "corner {corner:04b}/{scale}");
@@ -248,7 +248,7 @@ proptest! {
         let dp = (fdp * law.theta_window_counts_max as f64) as i32;
         let c = (fc * law.x_counts_max as f64 / 8.0) as i32;
         let dc = (fdc * law.x_window_counts_max as f64) as i32;
-        let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals);
+        let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, intervals, 0);
         let want = reference_duty(&law, bias.bias, p, dp, c, dc, intervals);
         prop_assert!((got as i32 - want as i32).abs() <= 1, "{} vs {}", got, want);
     }
@@ -263,7 +263,7 @@ proptest! {
         let dp = (fdp * law.theta_window_counts_max as f64) as i32;
         let c = (fc * law.x_counts_max as f64) as i32;
         let dc = (fdc * law.x_window_counts_max as f64) as i32;
-        let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, law.window_intervals);
+        let got = law.duty(&bias, p, dp, c.wrapping_add(bias.centre_counts), dc, law.window_intervals, 0);
         prop_assert_eq!(got, reference_duty(&law, bias.bias, p, dp, c, dc, law.window_intervals));
     }
 
@@ -274,7 +274,7 @@ proptest! {
         // Counters far outside the bounds (a wrong zero, a glitch) are
         // clamped: never an overflow, never more than the cap.
         let law = CountsLaw::fold(&config(QUIET_K, 0.0)).unwrap();
-        let duty = law.duty(&law.cart_bias(&config(QUIET_K, 0.0), offset), p, dp, c, dc, k);
+        let duty = law.duty(&law.cart_bias(&config(QUIET_K, 0.0), offset), p, dp, c, dc, k, 0);
         prop_assert!(duty.abs() <= law.duty_cap);
     }
 }
@@ -295,16 +295,27 @@ fn designs_the_integers_cannot_hold_are_refused_with_the_reason() {
     assert_eq!(CountsLaw::fold(&tracking), Err(CountsFoldError::NotBackwardDifference));
     let mut with_integral = config(QUIET_K, 0.0);
     with_integral.balance.integral = Some(controllers::compensation::IntegralAction { k_i: 10.0, period_s: 0.002, z_limit_m_s: 0.1 });
-    assert_eq!(CountsLaw::fold(&with_integral), Err(CountsFoldError::NotPlainStateFeedback));
+    assert!(CountsLaw::fold(&with_integral).is_ok_and(|l| l.integral.is_some() && l.dead_band.is_none()));
+    let mut huge_sum = with_integral;
+    huge_sum.balance.integral = Some(controllers::compensation::IntegralAction { k_i: 1e-9, period_s: 0.002, z_limit_m_s: 1e9 });
+    assert_eq!(CountsLaw::fold(&huge_sum), Err(CountsFoldError::Addition(controllers::counts_additions::AdditionFoldError::TooLarge)));
     let mut no_mass = config(QUIET_K, 0.0);
     no_mass.cart_mass_kg = 0.0;
     assert_eq!(CountsLaw::fold(&no_mass), Err(CountsFoldError::BadScales));
 }
 
 #[test]
-fn the_folded_law_is_small_enough_to_live_beside_the_configuration() {
-    // The firmware keeps its configuration in RAM; the law adds to it.
-    assert!(core::mem::size_of::<CountsLaw>() <= 48, "{} B", core::mem::size_of::<CountsLaw>());
+fn the_integer_law_takes_no_more_room_than_the_float_estimators_it_replaces() {
+    // The controller holds one or the other in an enum (controller.rs), so
+    // the integer law and its additions cost no build any RAM while they
+    // are smaller than the float side: two per-axis estimators and their
+    // shared timing (and its catch clock, not counted here).
+    use controllers::counts_law::CountsEstimator;
+    use controllers::estimator::{SharedTiming, VelocityEstimator};
+    let counts = core::mem::size_of::<CountsEstimator>();
+    let float = 2 * core::mem::size_of::<VelocityEstimator>() + core::mem::size_of::<SharedTiming>();
+    println!("CountsEstimator {counts} B, the float estimators {float} B (host)");
+    assert!(counts <= float, "{counts} B > {float} B");
 }
 
 #[test]

@@ -155,8 +155,12 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         #[cfg(feature = "bench-encode-cycles")]
         let step_cycles = encode_cycles;
         // The duty is out: the rest of the step (the balancing filter's
-        // prior) costs no latency.
-        controller.finish_step();
+        // prior, the integer law's integral sum) costs no latency.
+        if INTEGER_LAW {
+            controller.finish_integer_step();
+        } else {
+            controller.finish_step();
+        }
 
         if let Some(event) = out.event {
             let e = EventLine { seq, t_us: now_us, event };

@@ -24,11 +24,12 @@
 //!   --integral Q_I --dead-band`; keys in `design::observer` and
 //!   `design::compensation`).
 //! * `[balance] arithmetic` (optional): `"float"` (the default, the seed
-//!   firmware's f32 law) or `"integer"`: plain state feedback on the
-//!   backward difference folded into i32 gains per encoder count
-//!   (`controllers::counts_law`); a design it cannot hold (an addition
-//!   above, the tracking filter, gains whose sums overflow i32 within the
-//!   kill rules) is refused with the reason.
+//!   firmware's f32 law) or `"integer"`: state feedback on the backward
+//!   difference, and the integral and the feed-forward above, folded into
+//!   i32 gains per encoder count (`controllers::counts_law`,
+//!   `counts_additions`); a design it cannot hold (the observer, a catch,
+//!   the tracking filter, gains whose sums overflow i32 within the kill
+//!   rules) is refused with the reason.
 //!
 //! ```toml
 //! k = [9.35777, 2.05238, -0.968795, -1.56884]
