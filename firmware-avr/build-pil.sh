@@ -18,6 +18,8 @@
 #                   `twin tune --period 0.001`: the loop runs at 1 ms)
 #   quiet-lqi.elf   `start-running` with the integral action and the
 #                   dead-band feed-forward (gains-quiet-lqi.toml)
+#   quiet-lqi-integer.elf  the same design on the integer law
+#                   (gains-quiet-lqi-integer.toml)
 #   startup-observer.elf  as flashed, balancing with the Kalman filter,
 #                   the integral and the dead band (gains-quiet-observer.toml):
 #                   the filter starts at the catch, as on the rig
@@ -46,6 +48,7 @@ build quiet start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet.t
 build quiet-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-integer.toml"
 build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
 build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi.toml"
+build quiet-lqi-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-integer.toml"
 build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"
 build startup-quiet "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch.toml"
 # K with every sign flipped, stamped for the same rig.

@@ -117,6 +117,23 @@ fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
 }
 
+/// The LQI design with the feed-forward (the quietest cart across the
+/// campaign) on the integer law: the integral and the feed-forward folded
+/// per count (`counts_additions`), the sum advanced after the PWM write.
+#[test]
+fn the_lqi_design_on_the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
+    let Some(firmware) = elf("quiet-lqi-integer") else { return };
+    let o = quiet_on_firmware(&firmware, "quiet-balance-lqi-integer.toml");
+    let p = o.pil.as_ref().unwrap();
+    println!("quiet-lqi-integer.elf: RUNNING step mean {} max {} cycles, {} B never touched", p.step_cycles_running_mean, p.step_cycles_running_max, p.ram_free_bytes);
+    assert!(
+        p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET && p.step_cycles_running_max <= RUNNING_STEP_MAX_BUDGET,
+        "RUNNING step mean {} max {} cycles (budget {RUNNING_STEP_MEAN_BUDGET} / {RUNNING_STEP_MAX_BUDGET})",
+        p.step_cycles_running_mean, p.step_cycles_running_max
+    );
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+}
+
 /// One K, two laws: the gains hash in the header tells the float firmware
 /// from the integer one, so neither runs the other's scenario.
 #[test]

@@ -165,6 +165,34 @@ fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
 }
 
 #[test]
+fn the_integer_law_runs_the_lqi_design_as_quietly_as_the_float_law() {
+    let (float, integer) = (gains_file("model/rigs/seed/gains-quiet-lqi.toml"), gains_file("model/rigs/seed/gains-quiet-lqi-integer.toml"));
+    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
+    assert!(integer.balance.integral.is_some() && integer.balance.dead_band.is_some());
+    let mut as_float = integer.clone();
+    as_float.balance.arithmetic = controllers::design::ArithmeticParam::Float;
+    assert_eq!(as_float, float, "gains-quiet-lqi-integer.toml is gains-quiet-lqi.toml with [balance] arithmetic = \"integer\"");
+    let dir = scratch("quiet_balance_lqi_integer");
+    let run = |scenario: &str, name: &str| {
+        let path = dir.join(format!("{name}.json"));
+        let out = twin(&["run", scenario, "--json", path.to_str().unwrap(), "-q"]);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        json(&path)
+    };
+    let (fx, fth) = steady(&run("scenarios/quiet-balance-lqi.toml", "float"));
+    let (ix, ith) = steady(&run("scenarios/quiet-balance-lqi-integer.toml", "integer"));
+    println!("LQI design: float steady RMS x {:.3} mm, θ {:.3} mrad; integer {:.3} mm, {:.3} mrad", fx * 1e3, fth * 1e3, ix * 1e3, ith * 1e3);
+    assert!(ix <= 0.01 && ith <= COUNT_RAD, "integer law: steady RMS x {ix} m, θ {ith} rad");
+    assert!((ix / fx - 1.0).abs() < 0.1 && (ith / fth - 1.0).abs() < 0.1, "integer {ix} m, {ith} rad vs float {fx} m, {fth} rad");
+    // twin lqr designs it again: the same K, integral and feed-forward.
+    let file = dir.join("gains.toml");
+    let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,300,10", "--integral", "300", "--dead-band", "--integer-law", "--out", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let written = gains_file(&file);
+    assert_eq!((written.k, &written.balance), (integer.k, &integer.balance), "twin lqr --integer-law --integral 300 --dead-band");
+}
+
+#[test]
 fn twin_lqr_integer_law_writes_the_switch_and_refuses_what_it_cannot_hold() {
     let dir = scratch("quiet_balance_lqr_integer");
     let file = dir.join("gains.toml");
@@ -177,10 +205,10 @@ fn twin_lqr_integer_law_writes_the_switch_and_refuses_what_it_cannot_hold() {
     let summary = dir.join("run.json");
     let out = twin(&["run", "scenarios/quiet-balance.toml", "--gains", file.to_str().unwrap(), "--json", summary.to_str().unwrap(), "-q"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    // Refused: with an addition, without a sampled period, with gains too
+    // Refused: with the Kalman filter, without a sampled period, with gains too
     // large for i32 on this rig; nothing written.
     for (args, expect) in [
-        (vec!["lqr", "--method", "sampled", "--integer-law", "--dead-band"], "cannot be used with"),
+        (vec!["lqr", "--method", "sampled", "--integer-law", "--observer"], "cannot be used with"),
         (vec!["lqr", "--method", "continuous", "--integer-law"], "--integer-law are for a sampled design"),
         (vec!["lqr", "--method", "sampled", "--q", "1e9,1,1,1", "--r", "1e-6", "--integer-law"], "too large for the integer law"),
     ] {

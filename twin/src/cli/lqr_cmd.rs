@@ -95,9 +95,10 @@ pub struct BalanceArgs {
     pub dead_band_width: f64,
     /// Balance in integer arithmetic (`[balance] arithmetic = "integer"`):
     /// K, the force limit and force → duty folded into i32 gains per
-    /// encoder count, a third of the float law's cycles on the AVR. Plain
-    /// state feedback only; a design it cannot hold is refused with the reason.
-    #[arg(long, conflicts_with_all = ["observer", "integral", "dead_band"])]
+    /// encoder count, a third of the float law's cycles on the AVR. With
+    /// `--integral` and `--dead-band` too (folded the same way); not with
+    /// the Kalman filter. A design it cannot hold is refused with the reason.
+    #[arg(long, conflicts_with = "observer")]
     pub integer_law: bool,
     /// Catch with the K of this gains file (the rig's own gains.toml, say)
     /// and hand over to the design after `--catch-hold` seconds
@@ -210,14 +211,6 @@ pub(crate) fn design_with_additions(
     }
     let period_s = period_s.ok_or_else(|| TwinError::Input(
         "--observer, --integral, --dead-band and --integer-law are for a sampled design: use --method sampled (or discrete) with the loop's period".into()))?;
-    if args.integer_law {
-        params.arithmetic = design::ArithmeticParam::Integer;
-        // Folded here, so a design the integer law cannot hold is refused
-        // before anything is written.
-        let mut config = design::controller_config(rig, k_plain, period_s, design::EstimatorChoice::BackwardDifference)?;
-        params.apply(rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("--integer-law: {e}")))?;
-        return Ok((k_plain, params));
-    }
     let mut k = k_plain;
     if let Some(q_i) = args.integral {
         let (k4, k_i) = design::design_lqi(rig, q, q_i, period_s)?;
@@ -239,6 +232,13 @@ pub(crate) fn design_with_additions(
     }
     if args.dead_band {
         params.dead_band = Some(design::DeadBandParams::from_rig(rig, &config, args.dead_band_width)?);
+    }
+    if args.integer_law {
+        params.arithmetic = design::ArithmeticParam::Integer;
+        // Folded here, so a design the integer law cannot hold is refused
+        // before anything is written.
+        let mut config = config;
+        params.apply(rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("--integer-law: {e}")))?;
     }
     Ok((k, params))
 }
