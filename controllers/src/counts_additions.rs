@@ -11,6 +11,9 @@
 //!   quarters of a count (the residual is the set-point's part of a count
 //!   from its nearest count, [`crate::counts_law::CartBias`]), so
 //!   z = T·r_x·Z/4. −k_i·z is (Z·g) >> 8 in 2⁻¹⁶ duty.
+//!   |z| ≤ limit/|k_i| becomes |Z| ≤ Z_max; the sum stops while the duty
+//!   sits at the cap in the direction it would grow (conditional
+//!   integration), and is cleared outside Running.
 //! - offset·clamp(F/band, ±1) becomes ±offset outside ±band and
 //!   (|F|·q) >> 8 inside, q = offset/band·2⁸, taken on |F| so that the ramp
 //!   is odd as the float one is.
@@ -21,9 +24,8 @@
 //! 2ˢ, must stay in an i32. On the seed's LQI design g is 130 and q 260:
 //! k_i and the ramp's slope within 0.4 % and 0.2 % of the float law's. A
 //! design whose g or q would be under 64 (1 % steps) is refused.
-//!   |z| ≤ limit/|k_i| becomes |Z| ≤ Z_max; the sum stops while the duty
-//!   sits at the cap in the direction it would grow (conditional
-//!   integration), and is cleared outside Running.
+
+use crate::counts_law::{abs_f64 as abs, round_i64};
 
 /// Fraction bits of the integral's sum (quarters of a count).
 pub const SUM_FRACTION_BITS: u32 = 2;
@@ -67,13 +69,9 @@ pub enum AdditionFoldError {
     Coarse,
 }
 
-/// Round half away from zero, in a `const fn`.
+/// [`round_i64`] as f64, for the bounds checked in f64 before any cast.
 const fn round(v: f64) -> f64 {
-    if v < 0.0 { -((-v + 0.5) as i64 as f64) } else { (v + 0.5) as i64 as f64 }
-}
-
-const fn abs(v: f64) -> f64 {
-    if v < 0.0 { -v } else { v }
+    round_i64(v) as f64
 }
 
 /// real·2⁸ rounded, when |gain|·input_max stays under 2³⁰ and |gain| is

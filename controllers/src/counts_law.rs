@@ -119,11 +119,11 @@ impl core::fmt::Display for CountsFoldError {
 }
 
 /// Round half away from zero, in a `const fn`.
-const fn round_i64(v: f64) -> i64 {
+pub(crate) const fn round_i64(v: f64) -> i64 {
     if v < 0.0 { (v - 0.5) as i64 } else { (v + 0.5) as i64 }
 }
 
-const fn abs_f64(v: f64) -> f64 {
+pub(crate) const fn abs_f64(v: f64) -> f64 {
     if v < 0.0 { -v } else { v }
 }
 
@@ -301,7 +301,7 @@ impl CountsLaw {
     /// `d_theta`, `d_x` their changes over `intervals` periods of the window
     /// ([`CountsWindow::update`]; 0 right after a refill).
     /// `integral_force` is the integral's force for its sum
-    /// ([`CountsIntegral::force`], 2⁻¹⁶ duty; ignored without one).
+    /// ([`CountsIntegral::force`], 2⁻¹⁶ duty; 0 without one).
     pub fn duty(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8, integral_force: i32) -> i16 {
         self.duty_and_force(bias, theta_counts, d_theta, x_counts, d_x, intervals, integral_force).0
     }
@@ -340,6 +340,9 @@ impl CountsLaw {
         };
         // The additions as the float law adds them: the integral to the
         // request, the feed-forward on the request, then the limit.
+        // (Without an integral `integral_force` is 0; adding it anyway
+        // measured 64 cycles more per step of quiet-lqi-integer.elf in
+        // simavr: code layout.)
         let request = match &self.integral {
             Some(_) => position + velocity + integral_force,
             None => position + velocity,
