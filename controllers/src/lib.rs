@@ -4,7 +4,7 @@
 //! from `libm` and no `mul_add`, so the host and the ATmega328P compute the
 //! same bits. Host-only gain design lives behind the `design` feature.
 #![cfg_attr(not(feature = "std"), no_std)]
-// Reading the CRC table from the AVR's flash takes one `lpm` (telemetry::crc_table).
+// Reading constants from the AVR's flash takes `lpm` (telemetry::crc_table, progmem).
 #![cfg_attr(target_arch = "avr", feature(asm_experimental_arch))]
 
 #[cfg(feature = "design")]
@@ -23,6 +23,7 @@ pub mod fbits;
 pub mod firmware;
 pub mod lqr;
 pub mod observer;
+pub mod progmem;
 pub mod supervisor;
 pub mod swing_up;
 pub mod telemetry;

@@ -22,6 +22,8 @@ pub mod crc_table;
 mod record_line;
 
 use crate::firmware::GainsHash;
+use crate::in_flash;
+use crate::progmem::{self, FlashBytes};
 use crate::supervisor::{Event, KillReason, Mode};
 
 /// Version of the line format; the header's `proto=` key.
@@ -174,8 +176,66 @@ pub fn kill_reason_from_name(name: &[u8]) -> Option<KillReason> {
     REASONS.into_iter().find(|r| r.as_str().as_bytes() == name)
 }
 
-const HEX_UPPER: &[u8; 16] = b"0123456789ABCDEF";
-const HEX_LOWER: &[u8; 16] = b"0123456789abcdef";
+/// Hex digits by arithmetic, not a 16-byte table: on the AVR a table is a
+/// copy in RAM (`progmem`).
+#[inline(always)]
+const fn hex_upper(nibble: u8) -> u8 {
+    if nibble < 10 { b'0' + nibble } else { b'A' - 10 + nibble }
+}
+
+#[inline(always)]
+const fn hex_lower(nibble: u8) -> u8 {
+    if nibble < 10 { b'0' + nibble } else { b'a' - 10 + nibble }
+}
+
+/// Row width of the name tables: the longest name ("waiting_still") and
+/// its length byte.
+const NAME_ROW: usize = 14;
+
+/// A mode's telemetry name (`Mode::as_str`), from a table in flash.
+fn mode_name(mode: Mode) -> FlashBytes {
+    const MODES: [Mode; 8] = [
+        Mode::Homing,
+        Mode::BackingOff,
+        Mode::Centring,
+        Mode::WaitingStill,
+        Mode::WaitingLift,
+        Mode::SwingingUp,
+        Mode::Running,
+        Mode::Killed(KillReason::Angle),
+    ];
+    const NAMES: [&str; 8] = {
+        let mut names = [""; 8];
+        let mut i = 0;
+        while i < 8 {
+            names[i] = MODES[i].as_str();
+            i += 1;
+        }
+        names
+    };
+    let row = match mode {
+        Mode::Homing => 0,
+        Mode::BackingOff => 1,
+        Mode::Centring => 2,
+        Mode::WaitingStill => 3,
+        Mode::WaitingLift => 4,
+        Mode::SwingingUp => 5,
+        Mode::Running => 6,
+        Mode::Killed(_) => 7,
+    };
+    progmem::name_row(in_flash!(&progmem::name_rows::<NAME_ROW, 8, { NAME_ROW * 8 }>(NAMES)), NAME_ROW, row)
+}
+
+/// A kill reason's telemetry name (`KillReason::as_str`), from flash.
+fn reason_name(reason: KillReason) -> FlashBytes {
+    const NAMES: [&str; 3] = [KillReason::LimitSwitch.as_str(), KillReason::TrackEnd.as_str(), KillReason::Angle.as_str()];
+    let row = match reason {
+        KillReason::LimitSwitch => 0,
+        KillReason::TrackEnd => 1,
+        KillReason::Angle => 2,
+    };
+    progmem::name_row(in_flash!(&progmem::name_rows::<NAME_ROW, 3, { NAME_ROW * 3 }>(NAMES)), NAME_ROW, row)
+}
 
 /// Bounds-checked appends into the caller's buffer, the CRC kept as the
 /// bytes go (no second pass over the line); after the first overflow every
@@ -207,8 +267,8 @@ impl<'a> Writer<'a> {
         }
     }
 
-    fn bytes(&mut self, s: &[u8]) {
-        for &b in s {
+    fn flash(&mut self, s: FlashBytes) {
+        for b in s.iter() {
             self.byte(b);
         }
     }
@@ -229,7 +289,7 @@ impl<'a> Writer<'a> {
             for nibble in [byte >> 4, byte & 0xf] {
                 started |= nibble != 0;
                 if started {
-                    self.byte(HEX_LOWER[nibble as usize]);
+                    self.byte(hex_lower(nibble));
                 }
             }
             if last && !started {
@@ -243,8 +303,8 @@ impl<'a> Writer<'a> {
     fn finish(mut self) -> Option<usize> {
         let crc = self.crc;
         self.byte(b'*');
-        self.byte(HEX_UPPER[(crc >> 4) as usize]);
-        self.byte(HEX_UPPER[(crc & 0xf) as usize]);
+        self.byte(hex_upper(crc >> 4));
+        self.byte(hex_upper(crc & 0xf));
         self.byte(b'\n');
         if self.overflow { None } else { Some(self.len) }
     }
@@ -278,16 +338,16 @@ pub fn encode_event(event: &EventLine, buf: &mut [u8]) -> Option<usize> {
         Event::Transition { from, to } => {
             w.byte(EVENT_TRANSITION);
             w.sep();
-            w.bytes(from.as_str().as_bytes());
+            w.flash(mode_name(from));
             w.sep();
-            w.bytes(to.as_str().as_bytes());
+            w.flash(mode_name(to));
         }
         Event::Killed { from, reason } => {
             w.byte(EVENT_KILLED);
             w.sep();
-            w.bytes(from.as_str().as_bytes());
+            w.flash(mode_name(from));
             w.sep();
-            w.bytes(reason.as_str().as_bytes());
+            w.flash(reason_name(reason));
         }
     }
     w.finish()
@@ -334,13 +394,30 @@ impl<S: ByteSink> HeaderOut<'_, S> {
         }
     }
 
+    fn flash(&mut self, s: FlashBytes) {
+        for b in s.iter() {
+            self.byte(b);
+        }
+    }
+
     /// Decimal without leading zeros, by subtracting powers of ten (no
     /// division routine is linked for it).
     fn dec_u32(&mut self, mut v: u32) {
         const POWERS: [u32; 10] =
             [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1_000, 100, 10, 1];
+        const POWERS_LE: [u8; 40] = {
+            let mut out = [0u8; 40];
+            let mut i = 0;
+            while i < 40 {
+                out[i] = POWERS[i / 4].to_le_bytes()[i % 4];
+                i += 1;
+            }
+            out
+        };
+        let powers = in_flash!(&POWERS_LE);
         let mut started = false;
-        for p in POWERS {
+        for i in 0..POWERS.len() {
+            let p = powers.u32_le(4 * i);
             let mut digit = 0u8;
             while v >= p {
                 v -= p;
@@ -357,8 +434,8 @@ impl<S: ByteSink> HeaderOut<'_, S> {
     fn finish(mut self) -> usize {
         let crc = self.crc;
         self.byte(b'*');
-        self.byte(HEX_UPPER[(crc >> 4) as usize]);
-        self.byte(HEX_UPPER[(crc & 0xf) as usize]);
+        self.byte(hex_upper(crc >> 4));
+        self.byte(hex_upper(crc & 0xf));
         self.byte(b'\n');
         self.len
     }
@@ -379,34 +456,34 @@ pub fn encode_header(header: &Header<'_>, buf: &mut [u8]) -> Option<usize> {
 pub fn stream_header<S: ByteSink>(header: &Header<'_>, sink: &mut S) -> usize {
     let mut w = HeaderOut { sink, crc: 0, len: 0 };
     w.byte(TAG_HEADER);
-    w.bytes(b",proto=");
+    w.flash(in_flash!(b",proto="));
     w.dec_u32(PROTOCOL_VERSION);
-    w.bytes(b",fw=");
+    w.flash(in_flash!(b",fw="));
     w.bytes(header.firmware.as_bytes());
-    w.bytes(b",rig=");
+    w.flash(in_flash!(b",rig="));
     w.bytes(header.rig_id.as_bytes());
-    w.bytes(b",rig_fp=");
+    w.flash(in_flash!(b",rig_fp="));
     w.bytes(header.rig_fingerprint.as_bytes());
-    w.bytes(b",gains=");
+    w.flash(in_flash!(b",gains="));
     // Fixed width: a hash, not a quantity.
     for byte in header.gains_hash.0.to_be_bytes() {
-        w.byte(HEX_LOWER[(byte >> 4) as usize]);
-        w.byte(HEX_LOWER[(byte & 0xf) as usize]);
+        w.byte(hex_lower(byte >> 4));
+        w.byte(hex_lower(byte & 0xf));
     }
-    w.bytes(b",period_us=");
+    w.flash(in_flash!(b",period_us="));
     w.dec_u32(header.period_us);
-    w.bytes(b",latency_us=");
+    w.flash(in_flash!(b",latency_us="));
     w.dec_u32(header.latency_us);
-    w.bytes(b",baud=");
+    w.flash(in_flash!(b",baud="));
     w.dec_u32(header.baud);
-    w.bytes(b",start=");
-    w.bytes(header.start_mode.as_str().as_bytes());
+    w.flash(in_flash!(b",start="));
+    w.flash(mode_name(header.start_mode));
     if header.swing_up {
-        w.bytes(b",lift=swing_up");
+        w.flash(in_flash!(b",lift=swing_up"));
     }
-    w.bytes(b",reset=");
+    w.flash(in_flash!(b",reset="));
     w.dec_u32(header.reset_flags as u32);
-    w.bytes(b",radix=16,fields=");
-    w.bytes(RECORD_FIELDS.as_bytes());
+    w.flash(in_flash!(b",radix=16,fields="));
+    w.flash(in_flash!(RECORD_FIELDS.as_bytes()));
     w.finish()
 }

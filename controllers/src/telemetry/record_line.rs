@@ -7,7 +7,7 @@
 //! The digits' writer is out of line: inlined into every field, its
 //! unrolled digits cost 7 KB of flash for a few hundred cycles.
 
-use super::{HEX_UPPER, MAX_RECORD_LEN, Record, TAG_RECORD, crc8_update, mode_code};
+use super::{MAX_RECORD_LEN, hex_upper, Record, TAG_RECORD, crc8_update, mode_code};
 
 /// A buffer that holds any record.
 pub(super) type RecordBuf = [u8; MAX_RECORD_LEN];
@@ -103,6 +103,6 @@ pub(super) fn encode(record: &Record, buf: &mut RecordBuf) -> usize {
     let c = c.hex_field(buf, record.dropped);
     let c = c.hex_field(buf, record.step_cycles as u32);
     let crc = c.crc;
-    let c = c.put(buf, b'*').put(buf, HEX_UPPER[(crc >> 4) as usize]).put(buf, HEX_UPPER[(crc & 0xf) as usize]).put(buf, b'\n');
+    let c = c.put(buf, b'*').put(buf, hex_upper(crc >> 4)).put(buf, hex_upper(crc & 0xf)).put(buf, b'\n');
     c.len as usize
 }
