@@ -26,6 +26,8 @@
 #   startup-quiet.elf  as flashed, with the integral and the dead band,
 #                   caught with the builder's gains and handed over
 #                   (gains-quiet-lqi-catch.toml, [balance.catch])
+#   startup-quiet-integer.elf  the same design and catch on the integer law
+#                   (gains-quiet-lqi-catch-integer.toml)
 # Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -51,6 +53,7 @@ build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-qui
 build quiet-lqi-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-integer.toml"
 build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"
 build startup-quiet "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch.toml"
+build startup-quiet-integer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch-integer.toml"
 # K with every sign flipped, stamped for the same rig.
 neg="$out/wrong-sign-gains.toml"
 awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n = split(line, v, ", ");

@@ -252,7 +252,8 @@ impl Controller {
                 let theta_counts = signed_counts(inputs.pendulum_counts, zeros.pendulum_zero_counts, &config.pendulum_encoder);
                 let x_counts = signed_counts(inputs.cart_counts, zeros.cart_zero_counts, &config.cart_encoder);
                 if restart {
-                    c.refill(config, theta_counts, x_counts, zeros.cart_offset_m);
+                    // The supervisor's cart zeros: x = 0 before homing, +half-travel after.
+                    c.refill(theta_counts, x_counts, zeros.cart_offset_m != 0.0);
                 } else {
                     c.update(theta_counts, x_counts);
                 }
@@ -269,8 +270,8 @@ impl Controller {
 
         let mut swing_energy = 0.0;
         let balancing = matches!(supervised.command, Command::Balance);
-        // The catch's gains while they hold (the float law: the integer law
-        // refuses a catch, `CountsLaw::fold`).
+        // The catch's gains while they hold (the float law; the integer
+        // law keeps its catch's clock in counts, `counts_catch.rs`).
         let catch_share = if integer || !balancing {
             None
         } else {

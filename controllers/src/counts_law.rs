@@ -37,27 +37,30 @@
 
 use crate::config::{ControllerConfig, VelocityEstimatorKind};
 use crate::counts_additions::{AdditionFoldError, CountsDeadBand, CountsIntegral, SUM_FRACTION_BITS};
+use crate::counts_catch::{CatchPhase, CountsCatch, MAX_BLEND_SPAN, blend, blend_gains};
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, backward_difference_span, next_slot, slot_back};
+
+macro_rules! tri {
+    ($e:expr) => {
+        match $e {
+            Ok(v) => v,
+            Err(e) => return Err(e),
+        }
+    };
+}
 
 /// Fraction bits of the law's fixed-point duty.
 pub const DUTY_FRACTION_BITS: u32 = 16;
 const ONE: f64 = (1u32 << DUTY_FRACTION_BITS) as f64;
 
 /// The law's gains folded into per-count integers (units 2⁻¹⁶ duty), and
-/// the input bounds its overflow proof covers. 48 bytes: no f32 of its
-/// own (the cart's bias is worked out from the configuration once per zero
-/// change), since on the AVR the configuration lives in RAM.
+/// the input bounds its overflow proof covers. Integers only: on the AVR
+/// the configuration lives in RAM, and the law's constants with it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CountsLaw {
-    /// Per pendulum count from upright: −kθ·rθ·d_F.
-    pub per_theta_count: i32,
-    /// Per pendulum count moved over the full window: −kθ̇·rθ/(nT)·d_F.
-    pub per_theta_window_count: i32,
-    /// Per cart count from the re-centred zero: −kx·rx·d_F.
-    pub per_x_count: i32,
-    /// Per cart count moved over the full window: −kẋ·rx/(nT)·d_F.
-    pub per_x_window_count: i32,
+    /// K on the counts.
+    pub gains: CountsGains,
     /// The back-EMF term of force → duty, per cart count over the full
     /// window: (rx/(nT))·d_v; subtracted after the force limit.
     pub back_emf_per_x_window_count: i32,
@@ -77,7 +80,83 @@ pub struct CountsLaw {
     /// configuration has them (`counts_additions.rs`).
     pub integral: Option<CountsIntegral>,
     pub dead_band: Option<CountsDeadBand>,
+    /// The catch's gains and timing, when the configuration has a
+    /// `[balance.catch]` (`counts_catch.rs`).
+    pub catch: Option<CountsCatch>,
+    /// The cart bias before homing (cart zero at x = 0) and after (at
+    /// +half-travel): the supervisor's only two cart zeros.
+    pub cart_biases: [CartBias; 2],
 }
+
+/// A K for (θ, θ̇, x − x_ref, ẋ) folded onto the counts (units 2⁻¹⁶ duty).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CountsGains {
+    /// Per pendulum count from upright: −kθ·rθ·d_F.
+    pub per_theta_count: i32,
+    /// Per pendulum count moved over the full window: −kθ̇·rθ/(nT)·d_F.
+    pub per_theta_window_count: i32,
+    /// Per cart count from the re-centred zero: −kx·rx·d_F.
+    pub per_x_count: i32,
+    /// Per cart count moved over the full window: −kẋ·rx/(nT)·d_F.
+    pub per_x_window_count: i32,
+}
+
+impl CountsGains {
+    /// `k` on counts of rθ rad and rx m, a window of `window_s`, at
+    /// `duty_per_n` duty counts per newton.
+    const fn fold(k: [f32; 4], r_theta: f64, r_x: f64, window_s: f64, duty_per_n: f64) -> Result<Self, CountsFoldError> {
+        let [k_theta, k_theta_dot, k_x, k_x_dot] = k;
+        let (k_theta, k_theta_dot, k_x, k_x_dot) = (k_theta as f64, k_theta_dot as f64, k_x as f64, k_x_dot as f64);
+        Ok(Self {
+            per_theta_count: tri!(gain(-k_theta * r_theta * duty_per_n * ONE)),
+            per_theta_window_count: tri!(gain(-k_theta_dot * r_theta / window_s * duty_per_n * ONE)),
+            per_x_count: tri!(gain(-k_x * r_x * duty_per_n * ONE)),
+            per_x_window_count: tri!(gain(-k_x_dot * r_x / window_s * duty_per_n * ONE)),
+        })
+    }
+
+    /// Each gain's magnitude, the larger of `self`'s and `other`'s plus
+    /// the blend's rounding: what the overflow proof must cover when a
+    /// catch blends the two.
+    const fn bound_with(&self, other: &CountsGains) -> Self {
+        const fn wider(a: i32, b: i32) -> i32 {
+            let (a, b) = (a.unsigned_abs(), b.unsigned_abs());
+            let m = (if a > b { a } else { b }) + BLEND_ROUNDING;
+            // Saturated: a bound that large fails the proof anyway.
+            if m > i32::MAX as u32 { i32::MAX } else { m as i32 }
+        }
+        Self {
+            per_theta_count: wider(self.per_theta_count, other.per_theta_count),
+            per_theta_window_count: wider(self.per_theta_window_count, other.per_theta_window_count),
+            per_x_count: wider(self.per_x_count, other.per_x_count),
+            per_x_window_count: wider(self.per_x_window_count, other.per_x_window_count),
+        }
+    }
+
+    /// The largest |catch − own| over the four gains.
+    const fn widest_span(&self, other: &CountsGains) -> i64 {
+        let d = [
+            self.per_theta_count as i64 - other.per_theta_count as i64,
+            self.per_theta_window_count as i64 - other.per_theta_window_count as i64,
+            self.per_x_count as i64 - other.per_x_count as i64,
+            self.per_x_window_count as i64 - other.per_x_window_count as i64,
+        ];
+        let mut widest = 0;
+        let mut i = 0;
+        while i < 4 {
+            let a = if d[i] < 0 { -d[i] } else { d[i] };
+            if a > widest {
+                widest = a;
+            }
+            i += 1;
+        }
+        widest
+    }
+}
+
+/// A blended gain's distance past the wider of its two ends (the blend
+/// rounds down: `counts_catch::blend`).
+const BLEND_ROUNDING: u32 = 1;
 
 /// Why a configuration has no integer form.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -88,13 +167,15 @@ pub enum CountsFoldError {
     Observer,
     /// The integral action's or the feed-forward's constants do not fold.
     Addition(AdditionFoldError),
-    /// The integer law holds one folded K: no catch gains (`catch.rs`).
-    Catch,
+    /// The catch's K and the law's are too far apart for the blend's i32
+    /// products (`counts_catch.rs`).
+    CatchTooFar { span: i64 },
     /// A per-count scale, the period, the cart mass, the actuator gain or
     /// the supply is zero, negative or not finite.
     BadScales,
-    /// The largest |sum| the kill rules allow, in 2⁻¹⁶ duty, is over i32.
-    Overflow { worst: f64 },
+    /// The largest |sum| the kill rules allow, in 2⁻¹⁶ duty, is over i32
+    /// (`with_catch`: the proof covered the catch's K and the blend too).
+    Overflow { worst: f64, with_catch: bool },
     /// A folded gain rounds to more than i32.
     GainTooLarge,
 }
@@ -107,11 +188,12 @@ impl core::fmt::Display for CountsFoldError {
             Self::Addition(AdditionFoldError::BadScales) => write!(f, "the integral's gain, limit and period and the feed-forward's offset and band must be finite, the gain and the band non-zero"),
             Self::Addition(AdditionFoldError::TooLarge) => write!(f, "the integral's limit or the feed-forward's offset is too large for the integer law on this rig"),
             Self::Addition(AdditionFoldError::Coarse) => write!(f, "the integral's gain or the feed-forward's slope folds to under 64 steps on this rig (over 1 % each)"),
-            Self::Catch => write!(f, "the integer law folds one K: no [balance.catch] gains (not folded yet)"),
+            Self::CatchTooFar { span } => write!(f, "[balance.catch] k is too far from the law's k for the integer law's blend: a folded gain differs by {span} units of 2^-16 duty, expected under {}", MAX_BLEND_SPAN + 1),
             Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
-            Self::Overflow { worst } => write!(
+            Self::Overflow { worst, with_catch } => write!(
                 f,
-                "the design's gains are too large for the integer law on this rig: the kill rules allow sums up to {worst:.3e} × 2⁻¹⁶ duty, over i32's 2.147e9"
+                "the design's gains{} are too large for the integer law on this rig: the kill rules allow sums up to {worst:.3e} × 2⁻¹⁶ duty, over i32's 2.147e9",
+                if *with_catch { " (with [balance.catch] k and the blend to the law's)" } else { "" }
             ),
             Self::GainTooLarge => write!(f, "a folded gain is over i32"),
         }
@@ -151,14 +233,6 @@ const fn gain(v: f64) -> Result<i32, CountsFoldError> {
     if r > i32::MAX as i64 || r < -(i32::MAX as i64) { Err(CountsFoldError::GainTooLarge) } else { Ok(r as i32) }
 }
 
-macro_rules! tri {
-    ($e:expr) => {
-        match $e {
-            Ok(v) => v,
-            Err(e) => return Err(e),
-        }
-    };
-}
 
 impl CountsLaw {
     /// Folds `config`'s gains, scales and limits (f64 products of its f32
@@ -166,9 +240,6 @@ impl CountsLaw {
     pub const fn fold(config: &ControllerConfig) -> Result<Self, CountsFoldError> {
         if config.balance.observer.is_some() {
             return Err(CountsFoldError::Observer);
-        }
-        if config.balance.catch.is_some() {
-            return Err(CountsFoldError::Catch);
         }
         let samples = match config.velocity_estimator {
             VelocityEstimatorKind::BackwardDifference { samples } => samples,
@@ -191,13 +262,28 @@ impl CountsLaw {
         let duty_per_n = duty_per_volt / c_gain / mass;
         let duty_per_m_s = duty_per_volt / c_gain * config.actuator_d_per_s as f64;
         let window_s = n as f64 * period_s;
-        let [k_theta, k_theta_dot, k_x, k_x_dot] = config.gains.k;
-        let (k_theta, k_theta_dot, k_x, k_x_dot) = (k_theta as f64, k_theta_dot as f64, k_x as f64, k_x_dot as f64);
-
-        let per_theta_count = tri!(gain(-k_theta * r_theta * duty_per_n * ONE));
-        let per_theta_window_count = tri!(gain(-k_theta_dot * r_theta / window_s * duty_per_n * ONE));
-        let per_x_count = tri!(gain(-k_x * r_x * duty_per_n * ONE));
-        let per_x_window_count = tri!(gain(-k_x_dot * r_x / window_s * duty_per_n * ONE));
+        let gains = tri!(CountsGains::fold(config.gains.k, r_theta, r_x, window_s, duty_per_n));
+        // With a catch the step runs the catch's K, the law's, or a blend:
+        // the proof covers the larger magnitude of each pair.
+        let (catch, bound) = match &config.balance.catch {
+            Some(c) => {
+                let catch_gains = tri!(CountsGains::fold(c.k, r_theta, r_x, window_s, duty_per_n));
+                let span = gains.widest_span(&catch_gains);
+                if span > MAX_BLEND_SPAN {
+                    return Err(CountsFoldError::CatchTooFar { span });
+                }
+                let biases = [cart_bias_at(catch_gains.per_x_count, config, 0.0).bias, cart_bias_at(catch_gains.per_x_count, config, config.half_travel_m).bias];
+                (Some(CountsCatch::new(c, catch_gains, biases, period_s)), gains.bound_with(&catch_gains))
+            }
+            None => (None, gains),
+        };
+        let k_x_max = match &config.balance.catch {
+            Some(c) => {
+                let (a, b) = (abs_f64(config.gains.k[2] as f64), abs_f64(c.k[2] as f64));
+                if a > b { a } else { b }
+            }
+            None => abs_f64(config.gains.k[2] as f64),
+        };
         let back_emf_per_x_window_count = tri!(gain(r_x / window_s * duty_per_m_s * ONE));
         let limit_n = config.force_limit_n as f64;
         if !(limit_n >= 0.0) {
@@ -228,13 +314,13 @@ impl CountsLaw {
         let x_counts_max = ceil_i32((track_m + abs_f64(x_ref)) / r_x) + 1;
         let x_window_counts_max = ceil_i32(2.0 * track_m / r_x) + 1;
         let theta_window_counts_max = 2 * theta_counts_max;
-        let bias_max = abs_f64(k_x) * r_x * duty_per_n * ONE + 1.0;
+        let bias_max = k_x_max * r_x * duty_per_n * ONE + 1.0 + if catch.is_some() { BLEND_ROUNDING as f64 } else { 0.0 };
         // After a refill a velocity term is g·s·2⁻¹² with |s| ≤ bound·2¹²
         // (mul_q12): within |g|·bound + |g| + 16.
-        let stage_one = abs_f64(per_theta_count as f64) * theta_counts_max as f64
-            + refill_term(per_theta_window_count, theta_window_counts_max)
-            + abs_f64(per_x_count as f64) * x_counts_max as f64
-            + refill_term(per_x_window_count, x_window_counts_max)
+        let stage_one = abs_f64(bound.per_theta_count as f64) * theta_counts_max as f64
+            + refill_term(bound.per_theta_window_count, theta_window_counts_max)
+            + abs_f64(bound.per_x_count as f64) * x_counts_max as f64
+            + refill_term(bound.per_x_window_count, x_window_counts_max)
             + bias_max
             + match &integral {
                 Some(i) => i.force_max(),
@@ -249,7 +335,7 @@ impl CountsLaw {
         // the fraction's products in mul_q12 (|g|/16 · 2¹²).
         let widest = if theta_window_counts_max > x_window_counts_max { theta_window_counts_max } else { x_window_counts_max };
         let scaled_difference = 36864.0 * widest as f64;
-        let largest_gain = max3(abs_f64(per_theta_window_count as f64), abs_f64(per_x_window_count as f64), abs_f64(back_emf_per_x_window_count as f64));
+        let largest_gain = max3(abs_f64(bound.per_theta_window_count as f64), abs_f64(bound.per_x_window_count as f64), abs_f64(back_emf_per_x_window_count as f64));
         let fraction_product = largest_gain / 16.0 * 4096.0;
         let refill_products = if scaled_difference > fraction_product { scaled_difference } else { fraction_product };
         // The integral's sum plus one sample's error (quarters of a count).
@@ -259,13 +345,10 @@ impl CountsLaw {
         };
         let worst = max3(stage_one, stage_two, if refill_products > sum_step { refill_products } else { sum_step });
         if !(worst < i32::MAX as f64) {
-            return Err(CountsFoldError::Overflow { worst });
+            return Err(CountsFoldError::Overflow { worst, with_catch: catch.is_some() });
         }
         Ok(Self {
-            per_theta_count,
-            per_theta_window_count,
-            per_x_count,
-            per_x_window_count,
+            gains,
             back_emf_per_x_window_count,
             force_limit,
             duty_cap,
@@ -276,26 +359,18 @@ impl CountsLaw {
             x_window_counts_max,
             integral,
             dead_band,
+            catch,
+            cart_biases: [cart_bias_at(gains.per_x_count, config, 0.0), cart_bias_at(gains.per_x_count, config, config.half_travel_m)],
         })
     }
 
     /// The cart's constant term for a cart zero whose position is
     /// `offset_m` (0 before homing, +half-travel after), for the
-    /// configuration this law was folded from: computed once per zero
-    /// change, in f32 (one division).
-    pub fn cart_bias(&self, config: &ControllerConfig, offset_m: f32) -> CartBias {
-        // The count nearest the set-point, and the part of a count from it.
-        let m_per_count = m_per_count(&config.cart_encoder, config.pulley_radius_m);
-        let from_zero = (config.gains.x_ref_m - offset_m) / m_per_count;
-        let centre_counts = libm::roundf(from_zero) as i32;
-        let residual_counts = centre_counts as f32 - from_zero;
-        CartBias {
-            centre_counts,
-            bias: libm::roundf(self.per_x_count as f32 * residual_counts) as i32,
-            residual_quarters: libm::roundf(residual_counts * (1u32 << SUM_FRACTION_BITS) as f32) as i32,
-        }
+    /// configuration this law was folded from (the fold keeps both:
+    /// [`CountsLaw::cart_biases`]).
+    pub const fn cart_bias(&self, config: &ControllerConfig, offset_m: f32) -> CartBias {
+        cart_bias_at(self.gains.per_x_count, config, offset_m)
     }
-
     /// The signed duty for one step. `theta_counts` and `x_counts` are the
     /// signed counts from the pendulum's upright zero and the cart's zero;
     /// `d_theta`, `d_x` their changes over `intervals` periods of the window
@@ -317,14 +392,23 @@ impl CountsLaw {
     /// [`CountsLaw::duty`], and the limited force it came from (2⁻¹⁶ duty).
     #[allow(clippy::too_many_arguments)]
     pub fn duty_and_force(&self, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8, integral_force: i32) -> (i16, i32) {
+        self.duty_and_force_with(&self.gains, true, bias, theta_counts, d_theta, x_counts, d_x, intervals, integral_force)
+    }
+
+    /// [`CountsLaw::duty_and_force`] with `gains` for the law's own (a
+    /// catch's, or a blend the proof covers: `counts_catch.rs`), and the
+    /// integral's force and the feed-forward only with `additions`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn duty_and_force_with(&self, gains: &CountsGains, additions: bool, bias: &CartBias, theta_counts: i32, d_theta: i32, x_counts: i32, d_x: i32, intervals: u8, integral_force: i32) -> (i16, i32) {
         let p = clamp(theta_counts, self.theta_counts_max);
         let dp = clamp(d_theta, self.theta_window_counts_max);
         let c = clamp(x_counts.wrapping_sub(bias.centre_counts), self.x_counts_max);
         let dc = clamp(d_x, self.x_window_counts_max);
-        let position = self.per_theta_count * p + self.per_x_count * c + bias.bias;
+        let position = gains.per_theta_count * p + gains.per_x_count * c + bias.bias;
         let n = self.window_intervals;
         let (velocity, back_emf) = if intervals >= n || intervals == 0 {
-            (self.per_theta_window_count * dp + self.per_x_window_count * dc, self.back_emf_per_x_window_count * dc)
+            (gains.per_theta_window_count * dp + gains.per_x_window_count * dc, self.back_emf_per_x_window_count * dc)
         } else {
             // k < n intervals since a refill: the differences span k·T, so
             // they count n/k times over, in 2⁻¹² counts, held to the
@@ -334,7 +418,7 @@ impl CountsLaw {
             let dp = clamp(dp * ratio, self.theta_window_counts_max << 12);
             let dc = clamp(dc * ratio, self.x_window_counts_max << 12);
             (
-                mul_q12(self.per_theta_window_count, dp) + mul_q12(self.per_x_window_count, dc),
+                mul_q12(gains.per_theta_window_count, dp) + mul_q12(gains.per_x_window_count, dc),
                 mul_q12(self.back_emf_per_x_window_count, dc),
             )
         };
@@ -348,8 +432,8 @@ impl CountsLaw {
             None => position + velocity,
         };
         let request = match &self.dead_band {
-            Some(d) => request + d.force(request),
-            None => request,
+            Some(d) if additions => request + d.force(request),
+            _ => request,
         };
         let force = clamp(request, self.force_limit);
         let cap = (self.duty_cap as i32) << DUTY_FRACTION_BITS;
@@ -391,6 +475,32 @@ pub struct CartBias {
     /// The same rest of the distance in quarters of a count: the
     /// integral's error is 4·(c − centre_counts) + this.
     pub residual_quarters: i32,
+}
+
+/// The cart bias for the cart gain `per_x_count` and a cart zero at
+/// `offset_m`: the count nearest the set-point, and the part of a count
+/// from it. f32 as the configuration is; a `const fn`, so the fold works
+/// it out when it is built (at compile time on the firmware). Worked out
+/// in the step at each zero change it cost ≈ 5 700 cycles on the AVR
+/// (libm's roundf and an f32 division; the first balancing step took
+/// 9 810 cycles of the 8 000 the loop allows, measured in simavr).
+pub const fn cart_bias_at(per_x_count: i32, config: &ControllerConfig, offset_m: f32) -> CartBias {
+    let m_per_count = m_per_count(&config.cart_encoder, config.pulley_radius_m);
+    let from_zero = (config.gains.x_ref_m - offset_m) / m_per_count;
+    let centre_counts = round_f32(from_zero);
+    let residual_counts = centre_counts as f32 - from_zero;
+    CartBias {
+        centre_counts,
+        bias: round_f32(per_x_count as f32 * residual_counts),
+        residual_quarters: round_f32(residual_counts * (1u32 << SUM_FRACTION_BITS) as f32),
+    }
+}
+
+/// Round half away from zero (as libm's roundf), saturating, for f32
+/// values in a `const fn` (f32 → f64 is exact).
+const fn round_f32(v: f32) -> i32 {
+    let r = round_i64(v as f64);
+    if r > i32::MAX as i64 { i32::MAX } else if r < i32::MIN as i64 { i32::MIN } else { r as i32 }
 }
 
 /// The backward difference's window in counts: the change of a counter
@@ -441,10 +551,11 @@ impl CountsWindow {
 }
 
 /// The integer law's whole state in the controller: the folded law, the
-/// two count windows, the cart's bias and the latest differences. It takes
-/// the place of the float estimators (the controller holds one or the
-/// other), so choosing it costs no RAM (the firmware's controller
-/// is 666 B with this enum, 665 B before it).
+/// two count windows, the cart's bias and the latest differences, and the
+/// catch's state. It takes the place of the float estimators (the
+/// controller holds one or the other); with the catch it is the larger of
+/// the two, so every build pays its excess (82 B of static RAM on the AVR,
+/// docs/firmware.md "The catch on the integer law").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CountsEstimator {
     law: CountsLaw,
@@ -464,10 +575,19 @@ pub struct CountsEstimator {
     integral_sum: i32,
     integral_force: i32,
     /// Whether the last balancing step's duty sat at the cap (±1, 0), for
-    /// the sum's advance still to come ([`CountsEstimator::finish`]).
+    /// the integral's or the catch's advance still to come
+    /// ([`CountsEstimator::finish`]).
     pending_at_cap: Option<i8>,
     /// Newtons per 2⁻¹⁶ duty of the law's force: 1/(d_F·2¹⁶).
     newton_per_unit: f32,
+    /// The K the step multiplies: the law's, or while a catch holds and
+    /// blends, the catch's and the blend (with `bias.bias` to match).
+    active: CountsGains,
+    catch_phase: CatchPhase,
+    /// The two ends of the cart bias's blend: the law's K's and the
+    /// catch's (equal without a catch).
+    own_bias: i32,
+    catch_bias: i32,
 }
 
 impl CountsEstimator {
@@ -488,6 +608,13 @@ impl CountsEstimator {
             integral_sum: 0,
             integral_force: 0,
             pending_at_cap: None,
+            active: match &law.catch {
+                Some(c) => c.gains,
+                None => law.gains,
+            },
+            catch_phase: CatchPhase::start(law.catch.as_ref()),
+            own_bias: 0,
+            catch_bias: 0,
         }
     }
 
@@ -496,13 +623,29 @@ impl CountsEstimator {
     }
 
     /// Starts again at these signed counts (the first sample, or a zero
-    /// moved), with the cart re-centred for a cart zero at `cart_offset_m`.
-    pub fn refill(&mut self, config: &ControllerConfig, theta_counts: i32, x_counts: i32, cart_offset_m: f32) {
+    /// moved), with the cart re-centred for the cart zero before homing or
+    /// after it (`homed`).
+    pub fn refill(&mut self, theta_counts: i32, x_counts: i32, homed: bool) {
         self.theta.refill(theta_counts);
         self.x.refill(x_counts);
-        self.bias = self.law.cart_bias(config, cart_offset_m);
+        let zero = usize::from(homed);
+        self.bias = self.law.cart_biases[zero];
         (self.theta_counts, self.x_counts) = (theta_counts, x_counts);
         (self.d_theta, self.d_x, self.intervals) = (0, 0, 0);
+        // A restart is the catch's clock's zero (the catch's zero shift).
+        self.own_bias = self.bias.bias;
+        self.catch_phase = CatchPhase::start(self.law.catch.as_ref());
+        match &self.law.catch {
+            Some(c) => {
+                self.catch_bias = c.biases[zero];
+                self.active = c.gains;
+                self.bias.bias = self.catch_bias;
+            }
+            None => {
+                self.catch_bias = self.own_bias;
+                self.active = self.law.gains;
+            }
+        }
     }
 
     /// The pendulum's zero moved by whole turns: `delta` signed counts
@@ -525,12 +668,21 @@ impl CountsEstimator {
     /// [`CountsEstimator::finish`], as the float law's does after its duty.
     pub fn balance(&mut self) -> (i16, f32) {
         let law = &self.law;
-        let (duty, force) = law.duty_and_force(&self.bias, self.theta_counts, self.d_theta, self.x_counts, self.d_x, self.intervals, self.integral_force);
-        if law.integral.is_some() {
+        let handed_over = self.catch_phase.handed_over();
+        let (duty, force) = law.duty_and_force_with(&self.active, handed_over, &self.bias, self.theta_counts, self.d_theta, self.x_counts, self.d_x, self.intervals, self.integral_force);
+        // What `finish` has to do after this duty: the integral's advance,
+        // or the catch's (the integral waits for the hand-over).
+        if law.integral.is_some() || !handed_over {
             let cap = law.duty_cap;
             self.pending_at_cap = Some(if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 });
         }
         (duty, force as f32 * self.newton_per_unit)
+    }
+
+    /// Whether the law's own K and additions run (no catch, or it has
+    /// handed over).
+    pub fn handed_over(&self) -> bool {
+        self.catch_phase.handed_over()
     }
 
     /// The work of the last balancing step that can wait until its duty is
@@ -539,10 +691,35 @@ impl CountsEstimator {
     /// write, so it adds no latency; the next step runs it first if nobody
     /// did). Measured in simavr: with the integral's product in the step,
     /// the step's mean was 79 cycles more (2 505 against 2 426).
+    #[inline]
     pub fn finish(&mut self) {
-        if let (Some(at_cap), Some(i)) = (self.pending_at_cap.take(), self.law.integral.as_ref()) {
-            self.integral_sum = i.advance(self.integral_sum, self.law.integral_error(&self.bias, self.x_counts), at_cap);
-            self.integral_force = i.force(self.integral_sum);
+        // The step runs this first as well: only the check inline.
+        if let Some(at_cap) = self.pending_at_cap.take() {
+            self.finish_balancing_step(at_cap);
+        }
+    }
+
+    /// [`CountsEstimator::finish`]'s work, out of line: measured in
+    /// simavr, inlined into the step it cost ≈ 80 cycles per step (the
+    /// catch's blend is most of its code).
+    #[inline(never)]
+    fn finish_balancing_step(&mut self, at_cap: i8) {
+        let law = &self.law;
+        match (&law.catch, self.catch_phase.handed_over()) {
+            (Some(c), false) => {
+                let (phase, share) = self.catch_phase.advance(c);
+                self.catch_phase = phase;
+                (self.active, self.bias.bias) = match share {
+                    Some(s) => (blend_gains(&law.gains, &c.gains, s), blend(self.own_bias, self.catch_bias, s)),
+                    None => (law.gains, self.own_bias),
+                };
+            }
+            _ => {
+                if let Some(i) = law.integral.as_ref() {
+                    self.integral_sum = i.advance(self.integral_sum, law.integral_error(&self.bias, self.x_counts), at_cap);
+                    self.integral_force = i.force(self.integral_sum);
+                }
+            }
         }
     }
 

@@ -16,6 +16,7 @@ pub mod compensation;
 pub mod config;
 pub mod controller;
 pub mod counts_additions;
+pub mod counts_catch;
 pub mod counts_law;
 pub mod encoder;
 pub mod estimator;

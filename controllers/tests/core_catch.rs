@@ -1,7 +1,7 @@
 //! The catch (`[balance.catch]`): the catch's K while it holds, K going
 //! linearly to the law's over the ramp, the law's own after, whatever the
-//! µs clock does; the additions wait for the hand-over; the integer law and
-//! bad tables are refused, naming the key.
+//! µs clock does; the additions wait for the hand-over; bad tables are
+//! refused, naming the key; and the same on the integer law.
 #![cfg(feature = "design")]
 
 use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, GainsFile, IntegralParams, controller_config, design_lqi};
@@ -129,12 +129,9 @@ fn the_integral_waits_for_the_hand_over() {
 }
 
 #[test]
-fn the_integer_law_and_bad_catch_tables_are_refused_naming_the_key() {
+fn bad_catch_tables_are_refused_naming_the_key() {
     let rig = Rig::seed();
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let integer = BalanceParams { arithmetic: ArithmeticParam::Integer, catch: Some(catch(1.0, 2.0)), ..Default::default() };
-    let e = integer.apply(&rig, 0.002, &mut c).unwrap_err();
-    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("[balance.catch]"), "{e}");
     for (bad, key) in [
         (CatchParams { hold_s: 0.0, ..catch(1.0, 2.0) }, "balance.catch.hold_s"),
         (CatchParams { hold_s: 61.0, ..catch(1.0, 2.0) }, "balance.catch.hold_s"),
@@ -157,4 +154,116 @@ fn a_gains_file_reads_its_catch_table_and_refuses_an_unknown_key_with_its_place(
     let bad = text.replace("ramp_s = 2.0", "ramp = 2.0");
     let e = GainsFile::from_toml_str(&bad, "g.toml").unwrap_err().to_string();
     assert!(e.contains("g.toml") && e.contains("ramp"), "{e}");
+}
+
+// The catch on the integer law (`counts_catch.rs`): the catch's K for the
+// hold, the law's after the ramp, both to the bit of the integer laws of
+// those K; within a duty count of the float catch all the way; the
+// integral waits for the hand-over; a catch the integers cannot hold is
+// refused, naming the table.
+
+fn integer(params: BalanceParams) -> BalanceParams {
+    BalanceParams { arithmetic: ArithmeticParam::Integer, ..params }
+}
+
+#[test]
+fn the_integer_catch_holds_ramps_and_hands_over_as_the_float_catch_does() {
+    let with = BalanceParams { catch: Some(catch(1.0, 2.0)), ..Default::default() };
+    let mut n = Controller::new_running(config(QUIET_K, &integer(with.clone())), 0, 0);
+    let mut f = Controller::new_running(config(QUIET_K, &with), 0, 0);
+    // The integer laws of each K alone.
+    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
+    let mut quiet = Controller::new_running(config(QUIET_K, &integer(BalanceParams::default())), 0, 0);
+    let (mut held, mut ramped, mut after, mut differing, mut moved) = (0, 0, 0, 0, 0);
+    for i in 0..3000u32 {
+        let now = 5_000 + i * PERIOD_US;
+        let (a, b) = (n.step(inputs(i), now), f.step(inputs(i), now));
+        let (g, q) = (gentle.step(inputs(i), now), quiet.step(inputs(i), now));
+        assert!((a.duty - b.duty).abs() <= 1, "step {i}: integer {} vs float {}", a.duty, b.duty);
+        assert!((a.force_n - b.force_n).abs() <= 2e-3, "step {i}: force {} vs {}", a.force_n, b.force_n);
+        differing += usize::from(a.duty != b.duty);
+        if i < 500 {
+            assert_eq!((a.duty, a.force_n.to_bits()), (g.duty, g.force_n.to_bits()), "step {i}: the catch's K, to the bit");
+            held += 1;
+        } else if i < 1500 {
+            // Strictly between the two laws' forces (the law is linear in K).
+            let (lo, hi) = if g.force_n < q.force_n { (g.force_n, q.force_n) } else { (q.force_n, g.force_n) };
+            assert!(a.force_n >= lo - 2e-3 && a.force_n <= hi + 2e-3, "step {i}: {} outside [{lo}, {hi}]", a.force_n);
+            moved += usize::from(a.force_n != g.force_n && a.force_n != q.force_n);
+            ramped += 1;
+        } else {
+            assert_eq!((a.duty, a.force_n.to_bits()), (q.duty, q.force_n.to_bits()), "step {i}: the law's K, to the bit");
+            after += 1;
+        }
+    }
+    println!("integer vs float catch: {differing} of 3000 duties differ by one count; {moved} of {ramped} ramp forces between the laws'");
+    assert_eq!((held, ramped, after), (500, 1000, 1500));
+    assert!(moved * 10 > ramped * 9, "the ramp blends: {moved} of {ramped}");
+    assert!(differing * 100 < 3000, "{differing} of 3000");
+}
+
+#[test]
+fn without_a_ramp_the_law_takes_over_straight_after_the_hold() {
+    let with = integer(BalanceParams { catch: Some(catch(0.5, 0.0)), ..Default::default() });
+    let mut n = Controller::new_running(config(QUIET_K, &with), 0, 0);
+    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
+    let mut quiet = Controller::new_running(config(QUIET_K, &integer(BalanceParams::default())), 0, 0);
+    for i in 0..600u32 {
+        let now = i * PERIOD_US;
+        let (a, g, q) = (n.step(inputs(i), now), gentle.step(inputs(i), now), quiet.step(inputs(i), now));
+        let expected = if i < 250 { g } else { q };
+        assert_eq!((a.duty, a.force_n.to_bits()), (expected.duty, expected.force_n.to_bits()), "step {i}");
+    }
+}
+
+#[test]
+fn the_integer_integral_and_feed_forward_wait_for_the_hand_over() {
+    let rig = Rig::seed();
+    let (k, k_i) = design_lqi(&rig, [1.0, 1.0, 300.0, 10.0], 300.0, 0.002).unwrap();
+    let plain = controller_config(&rig, k, 0.002, EstimatorChoice::BackwardDifference).unwrap();
+    let params = BalanceParams {
+        integral: Some(IntegralParams { q_i: 300.0, k_i, limit_n: 0.5 }),
+        dead_band: Some(DeadBandParams::from_rig(&rig, &plain, 0.1).unwrap()),
+        catch: Some(catch(1.0, 2.0)),
+        ..Default::default()
+    };
+    let mut n = Controller::new_running(config(k, &integer(params.clone())), 0, 0);
+    let mut f = Controller::new_running(config(k, &params), 0, 0);
+    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
+    let mut differing = 0;
+    for i in 0..4000u32 {
+        let now = 5_000 + i * PERIOD_US;
+        let (a, b, g) = (n.step(inputs(i), now), f.step(inputs(i), now), gentle.step(inputs(i), now));
+        // The firmware's order: the work after the duty, then the next step.
+        n.finish_integer_step();
+        if i < 500 {
+            // No feed-forward and no integral: the catch's K alone.
+            assert_eq!(a.duty, g.duty, "step {i}");
+        }
+        if i < 1500 {
+            assert_eq!(n.integral_m_s(), 0.0, "step {i}: the sum waits for the hand-over");
+        }
+        assert!((a.duty - b.duty).abs() <= 1, "step {i}: integer {} vs float {}", a.duty, b.duty);
+        differing += usize::from(a.duty != b.duty);
+    }
+    // The cart sits 200 counts off centre on average: after the hand-over
+    // the sum grows, in both arithmetics alike.
+    let (zn, zf) = (n.integral_m_s(), f.integral_m_s());
+    assert!(zn.abs() > 0.0 && (zn - zf).abs() <= 1e-3 * zf.abs() + 1e-6, "integer z {zn} vs float {zf}");
+    println!("integer vs float LQI catch: {differing} of 4000 duties differ by one count");
+    assert!(differing * 50 < 4000, "{differing} of 4000");
+}
+
+#[test]
+fn a_catch_the_integers_cannot_hold_is_refused_naming_the_table() {
+    // K fifty times the builder's: the quiet law alone folds (above), the
+    // blend from this catch would overflow an i32 within the kill rules.
+    let far = integer(BalanceParams { catch: Some(CatchParams { k: BUILDER_K.map(|v| v * 50.0), hold_s: 1.0, ramp_s: 2.0, from: None }), ..Default::default() });
+    let rig = Rig::seed();
+    let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
+    let e = far.apply(&rig, 0.002, &mut c).unwrap_err();
+    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("too large") && e.contains("[balance.catch] k"), "{e}");
+    // The same catch in f32 builds (its margins are `twin validate`'s to judge).
+    let far_float = BalanceParams { arithmetic: ArithmeticParam::Float, ..far };
+    far_float.apply(&rig, 0.002, &mut c).unwrap();
 }

@@ -6,11 +6,13 @@
 #![cfg(feature = "design")]
 
 use controllers::counts_law::{CountsLaw, CountsWindow};
-use controllers::design::{ArithmeticParam, BalanceParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};
+use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};
 use controllers::estimator::TrackingGains;
 use controllers::{Arithmetic, BoardInputs, Controller, ControllerConfig, Mode};
 use model::Rig;
 
+/// model/rigs/seed/gains.toml's K (the builder's).
+const BUILDER_K: [f64; 4] = [9.357766274195555, 2.0523758438969937, -0.968794973879031, -1.5688420814093345];
 /// model/rigs/seed/gains-quiet.toml's K.
 const QUIET_K: [f64; 4] = [45.89559130397889, 9.523148541539245, -29.947519056504014, -16.71371094926551];
 
@@ -107,9 +109,28 @@ fn the_controller_runs_the_integer_law_within_a_duty_count_of_the_float_law() {
 
 #[test]
 fn after_a_zero_change_the_integer_law_refills_and_recentres_like_the_float_law() {
-    // From Homing: the switch, the back-off, the centring, the lift and the
-    // catch move the zeros; both controllers must then balance alike.
     let (float_config, integer_config) = configs();
+    let running_steps = start_up_alike(float_config, integer_config);
+    assert!(running_steps > 1000, "the crude rig reached Running for {running_steps} steps");
+}
+
+#[test]
+fn the_integer_catch_starts_its_clock_at_the_catch_as_the_float_catch_does() {
+    // The builder's K catches, 1 s hold, 2 s ramp (gains-quiet-catch.toml).
+    let (mut float_config, mut integer_config) = configs();
+    let rig = Rig::seed();
+    let catch = BalanceParams { catch: Some(CatchParams { k: BUILDER_K, hold_s: 1.0, ramp_s: 2.0, from: None }), ..Default::default() };
+    catch.apply(&rig, 0.002, &mut float_config).unwrap();
+    BalanceParams { arithmetic: ArithmeticParam::Integer, ..catch }.apply(&rig, 0.002, &mut integer_config).unwrap();
+    let running_steps = start_up_alike(float_config, integer_config);
+    // Past the hold and the ramp (1 500 periods).
+    assert!(running_steps > 2000, "the crude rig reached Running for {running_steps} steps");
+}
+
+/// From Homing: the switch, the back-off, the centring, the lift and the
+/// catch move the zeros; both controllers must then balance alike. Returns
+/// the steps they balanced.
+fn start_up_alike(float_config: ControllerConfig, integer_config: ControllerConfig) -> usize {
     let mut float = Controller::new(float_config);
     let mut integer = Controller::new(integer_config);
     let mut now_us = 0u32;
@@ -147,7 +168,7 @@ fn after_a_zero_change_the_integer_law_refills_and_recentres_like_the_float_law(
             break;
         }
     }
-    assert!(running_steps > 1000, "the crude rig reached Running for {running_steps} steps");
+    running_steps
 }
 
 #[test]

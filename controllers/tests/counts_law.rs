@@ -199,8 +199,8 @@ fn reference_duty(law: &CountsLaw, bias: i32, p: i32, dp: i32, c: i32, dc: i32, 
     let one = 1i128 << DUTY_FRACTION_BITS;
     let dp_k = (dp as i128 * n).clamp(-(law.theta_window_counts_max as i128) * k, law.theta_window_counts_max as i128 * k);
     let dc_k = (dc as i128 * n).clamp(-(law.x_window_counts_max as i128) * k, law.x_window_counts_max as i128 * k);
-    let position = law.per_theta_count as i128 * p as i128 + law.per_x_count as i128 * c as i128 + bias as i128;
-    let velocity = (law.per_theta_window_count as i128 * dp_k + law.per_x_window_count as i128 * dc_k) / k;
+    let position = law.gains.per_theta_count as i128 * p as i128 + law.gains.per_x_count as i128 * c as i128 + bias as i128;
+    let velocity = (law.gains.per_theta_window_count as i128 * dp_k + law.gains.per_x_window_count as i128 * dc_k) / k;
     let limit = law.force_limit as i128;
     let force = (position + velocity).clamp(-limit, limit);
     let cap = law.duty_cap as i128 * one;
@@ -283,9 +283,9 @@ proptest! {
 fn designs_the_integers_cannot_hold_are_refused_with_the_reason() {
     let huge = CountsLaw::fold(&config([900.0, 190.0, -600.0, -330.0], 0.0));
     match huge {
-        Err(CountsFoldError::Overflow { worst }) => {
+        Err(CountsFoldError::Overflow { worst, with_catch: false }) => {
             assert!(worst > i32::MAX as f64);
-            let message = CountsFoldError::Overflow { worst }.to_string();
+            let message = CountsFoldError::Overflow { worst, with_catch: false }.to_string();
             assert!(message.contains("too large for the integer law"), "{message}");
         }
         other => panic!("{other:?}"),
@@ -305,17 +305,23 @@ fn designs_the_integers_cannot_hold_are_refused_with_the_reason() {
 }
 
 #[test]
-fn the_integer_law_takes_no_more_room_than_the_float_estimators_it_replaces() {
+fn the_integer_law_takes_no_more_room_than_the_float_estimators_but_for_the_catch() {
     // The controller holds one or the other in an enum (controller.rs), so
-    // the integer law and its additions cost no build any RAM while they
-    // are smaller than the float side: two per-axis estimators and their
-    // shared timing (and its catch clock, not counted here).
-    use controllers::counts_law::CountsEstimator;
+    // whatever the integer law holds beyond the float side (two per-axis
+    // estimators and their shared timing) every build pays in RAM. Only
+    // the catch may cost that: its constants (K, timing, cart biases), the
+    // gains it blends into and its phase, and the two cart biases the
+    // fold keeps so that no zero change works them out in the step
+    // (measured on the AVR: static RAM 889 -> 971 B in every build).
+    use controllers::counts_catch::{CatchPhase, CountsCatch};
+    use controllers::counts_law::{CartBias, CountsEstimator, CountsGains};
     use controllers::estimator::{SharedTiming, VelocityEstimator};
-    let counts = core::mem::size_of::<CountsEstimator>();
-    let float = 2 * core::mem::size_of::<VelocityEstimator>() + core::mem::size_of::<SharedTiming>();
-    println!("CountsEstimator {counts} B, the float estimators {float} B (host)");
-    assert!(counts <= float, "{counts} B > {float} B");
+    use core::mem::size_of;
+    let counts = size_of::<CountsEstimator>();
+    let float = 2 * size_of::<VelocityEstimator>() + size_of::<SharedTiming>();
+    let catch = size_of::<Option<CountsCatch>>() + size_of::<CountsGains>() + size_of::<CatchPhase>() + 2 * size_of::<i32>() + 2 * size_of::<CartBias>();
+    println!("CountsEstimator {counts} B, the float estimators {float} B, the catch's share {catch} B (host)");
+    assert!(counts <= float + catch, "{counts} B > {float} + {catch} B");
 }
 
 #[test]

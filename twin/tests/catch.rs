@@ -1,8 +1,8 @@
 //! The catch (`[balance.catch]`, docs/quiet-balance.md): the tuned designs
 //! lose a pendulum lifted by hand; caught with the builder's gains and
 //! handed over, they keep it and are as quiet as before, across lifts and
-//! across a campaign; `twin lqr --catch-gains` writes the shipped files and
-//! refuses what it cannot hold.
+//! across a campaign, in f32 and on the integer law; `twin lqr
+//! --catch-gains` writes the shipped files and refuses what it cannot hold.
 
 use serde_json::Value;
 use test_support::{repo_root, scratch};
@@ -48,7 +48,11 @@ fn the_tuned_designs_lose_a_hand_lift_and_keep_it_when_caught_gently() {
     let seed = repo_root().join("model/rigs/seed");
     for scenario in lifts(&dir) {
         let s = scenario.to_str().unwrap();
-        for (alone, caught) in [("gains-quiet.toml", "gains-quiet-catch.toml"), ("gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml")] {
+        for (alone, caught) in [
+            ("gains-quiet.toml", "gains-quiet-catch.toml"),
+            ("gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml"),
+            ("gains-quiet-lqi-integer.toml", "gains-quiet-lqi-catch-integer.toml"),
+        ] {
             let out = twin(&["run", s, "--gains", seed.join(alone).to_str().unwrap(), "-q"]);
             assert_eq!(out.status.code(), Some(1), "{alone} on {s}: expected to lose the pendulum (max |θ| or the track end)");
             let summary = dir.join("caught.json");
@@ -85,9 +89,10 @@ fn the_caught_lqi_design_is_safe_and_quiet_across_a_campaign() {
 #[test]
 fn twin_lqr_catch_gains_writes_the_shipped_files() {
     let dir = scratch("catch_lqr");
-    let cases: [(&str, &[&str]); 2] = [
+    let cases: [(&str, &[&str]); 3] = [
         ("gains-quiet-catch.toml", &["--q", "1,1,1000,10"]),
         ("gains-quiet-lqi-catch.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band"]),
+        ("gains-quiet-lqi-catch-integer.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band", "--integer-law"]),
     ];
     for (shipped, flags) in cases {
         let out_file = dir.join(shipped);
@@ -110,8 +115,7 @@ fn catch_flags_that_cannot_hold_are_refused() {
     let out_file = dir.join("never.toml");
     let out = out_file.to_str().unwrap();
     let builder = "model/rigs/seed/gains.toml";
-    let cases: [(&[&str], &str); 5] = [
-        (&["--catch-gains", builder, "--integer-law"], "--integer-law"),
+    let cases: [(&[&str], &str); 4] = [
         (&["--catch-hold", "1"], "--catch-gains"),
         (&["--catch-gains", builder, "--catch-hold", "0"], "--catch-hold"),
         (&["--catch-gains", "model/rigs/pendule-pi/gains.toml"], "--catch-gains model/rigs/pendule-pi/gains.toml"),
@@ -170,4 +174,29 @@ fn the_catchs_k_and_the_hand_overs_blends_are_judged_as_the_nominal_loop() {
     assert_eq!(code, Some(1));
     let reasons: Vec<&str> = r["verdict_reasons"].as_array().unwrap().iter().filter_map(Value::as_str).collect();
     assert!(reasons.iter().any(|w| w.starts_with("the catch's loop at share 1 of its K is unstable")), "{reasons:?}");
+}
+
+#[test]
+fn the_integer_law_runs_the_caught_lqi_design_through_the_start_up_as_the_float_law() {
+    let seed = repo_root().join("model/rigs/seed");
+    let (float, integer) = (gains_file(&seed.join("gains-quiet-lqi-catch.toml")), gains_file(&seed.join("gains-quiet-lqi-catch-integer.toml")));
+    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
+    let mut as_float = integer.clone();
+    as_float.balance.arithmetic = controllers::design::ArithmeticParam::Float;
+    assert_eq!(as_float, float, "gains-quiet-lqi-catch-integer.toml is gains-quiet-lqi-catch.toml with [balance] arithmetic = \"integer\"");
+    let dir = scratch("catch_integer");
+    let run = |scenario: &str| {
+        let path = dir.join("summary.json");
+        let out = twin(&["run", repo_root().join(scenario).to_str().unwrap(), "--json", path.to_str().unwrap(), "-q"]);
+        assert_eq!(out.status.code(), Some(0), "{scenario}: {}", String::from_utf8_lossy(&out.stderr));
+        let v = json(&path);
+        let get = |k: &str| v[k].as_f64().unwrap();
+        (get("steady_rms_x_m"), get("steady_rms_theta_rad"), get("max_abs_theta_rad"))
+    };
+    let (fx, fth, fmax) = run("scenarios/startup-sequence-quiet.toml");
+    let (ix, ith, imax) = run("scenarios/startup-sequence-quiet-integer.toml");
+    println!("caught LQI through the start-up: float x {:.3} mm θ {:.3} mrad, integer x {:.3} mm θ {:.3} mrad", fx * 1e3, fth * 1e3, ix * 1e3, ith * 1e3);
+    assert!(ix <= 0.01 && ith <= COUNT_RAD, "integer law: steady RMS x {ix} m, θ {ith} rad");
+    assert!((ix / fx - 1.0).abs() < 0.1 && (ith / fth - 1.0).abs() < 0.1, "integer {ix} m, {ith} rad vs float {fx} m, {fth} rad");
+    assert!((imax - fmax).abs() < 0.01, "the catch's swing: integer {imax} rad vs float {fmax} rad");
 }

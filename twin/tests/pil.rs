@@ -213,6 +213,26 @@ fn the_quiet_design_caught_gently_runs_the_start_up_on_the_firmware_as_in_sil() 
 }
 
 #[test]
+fn the_quiet_design_caught_gently_on_the_integer_law_runs_the_start_up_within_the_mean_budget() {
+    let Some(elf_path) = elf("startup-quiet-integer") else { return };
+    let path = repo().join("scenarios/startup-sequence-quiet-integer.toml");
+    let sil = SimSetup::prepare(&Scenario::load(&path).unwrap(), &path, &Rig::seed(), None).unwrap();
+    let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&elf_path).unwrap());
+    assert!(o.pass, "{:?}", o.criteria);
+    let p = o.pil.as_ref().unwrap();
+    println!("startup-quiet-integer.elf: RUNNING step mean {} max {} cycles, {} B never touched", p.step_cycles_running_mean, p.step_cycles_running_max, p.ram_free_bytes);
+    // The zero changes cost no more than the float law's (the cart biases
+    // come from the fold), so no step misses the lead. The window's first
+    // periods after the catch scale their differences (up to ≈ 3 900
+    // cycles, docs/firmware.md): the mean is held to the budget here, the
+    // max to the lead.
+    assert_eq!(p.missed_deadlines, 0, "RUNNING max {} cycles", p.step_cycles_running_max);
+    assert!(p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET, "RUNNING step mean {} cycles (budget {RUNNING_STEP_MEAN_BUDGET})", p.step_cycles_running_mean);
+    assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
+    clean_and_agreeing(&o, &pil_trace, &sil);
+}
+
+#[test]
 fn the_1khz_loop_meets_its_cycle_budget_on_the_firmware_and_follows_sil() {
     let Some(fast) = elf("quiet-1khz") else { return };
     let path = repo().join("scenarios/balance-5deg.toml");

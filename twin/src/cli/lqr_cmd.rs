@@ -96,15 +96,16 @@ pub struct BalanceArgs {
     /// Balance in integer arithmetic (`[balance] arithmetic = "integer"`):
     /// K, the force limit and force → duty folded into i32 gains per
     /// encoder count, a third of the float law's cycles on the AVR. With
-    /// `--integral` and `--dead-band` too (folded the same way); not with
-    /// the Kalman filter. A design it cannot hold is refused with the reason.
+    /// `--integral`, `--dead-band` and `--catch-gains` too (folded the same
+    /// way); not with the Kalman filter. A design it cannot hold is refused
+    /// with the reason.
     #[arg(long, conflicts_with = "observer")]
     pub integer_law: bool,
     /// Catch with the K of this gains file (the rig's own gains.toml, say)
     /// and hand over to the design after `--catch-hold` seconds
     /// (`[balance.catch]`): the quiet designs lose a pendulum lifted by
     /// hand, gentle gains do not (docs/quiet-balance.md).
-    #[arg(long, value_name = "FILE", conflicts_with = "integer_law")]
+    #[arg(long, value_name = "FILE")]
     pub catch_gains: Option<PathBuf>,
     /// How long the catch's gains hold, s.
     #[arg(long, value_name = "S", value_parser = parse_positive, default_value_t = DEFAULT_CATCH_HOLD_S, requires = "catch_gains")]
