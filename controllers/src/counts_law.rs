@@ -679,12 +679,6 @@ impl CountsEstimator {
         (duty, force as f32 * self.newton_per_unit)
     }
 
-    /// Whether the law's own K and additions run (no catch, or it has
-    /// handed over).
-    pub fn handed_over(&self) -> bool {
-        self.catch_phase.handed_over()
-    }
-
     /// The work of the last balancing step that can wait until its duty is
     /// out: the integral's sum takes that sample's error, and its force for
     /// the next step is worked out (the firmware runs this after the PWM
