@@ -7,7 +7,7 @@
 //! The digits' writer is out of line: inlined into every field, its
 //! unrolled digits cost 7 KB of flash for a few hundred cycles.
 
-use super::{MAX_RECORD_LEN, hex_upper, Record, TAG_RECORD, crc8_update, mode_code};
+use super::{MAX_RECORD_LEN, hex_lower, hex_upper, Record, TAG_RECORD, crc8_update, mode_code};
 
 /// A buffer that holds any record.
 pub(super) type RecordBuf = [u8; MAX_RECORD_LEN];
@@ -35,7 +35,7 @@ impl Cursor {
     /// One lower-case hex digit.
     #[inline(always)]
     fn digit(self, buf: &mut RecordBuf, nibble: u8) -> Cursor {
-        self.put(buf, if nibble < 10 { b'0' + nibble } else { b'a' - 10 + nibble })
+        self.put(buf, hex_lower(nibble))
     }
 
     /// A byte of a number as two digits, leading zeros skipped until a
