@@ -18,7 +18,7 @@
 # disabled, which ends simavr. A wall-clock timeout (SIMAVR_TIMEOUT_S, default
 # 120 s) only guards against a hang. simavr prints the UART on stderr with
 # ANSI colour codes and a '.' for each '\n'; both are stripped, then
-# `replay-check` (replay/src/bin) parses every line and prints the step
+# `replay-check` (replay-cli/src/bin) parses every line and prints the step
 # cycles per mode. Logs: target/sim/{homing,running,encode}.log.
 #
 # Needs simavr (Debian package simavr), the AVR toolchain of build.sh, and

@@ -5,7 +5,7 @@
 #
 # Telemetry seeds come from the firmware itself: when the PIL build of `twin`
 # and firmware-avr/target/pil/startup.elf exist (firmware-avr/build-pil.sh,
-# `cargo build --release -p twin --features pil`), the start-up scenario is
+# `cargo build --release -p twin-cli --features pil`), the start-up scenario is
 # run in simavr and its UART log is cut into seeds. Without them those two
 # targets start from the example lines of docs/serial-log.md.
 #

@@ -12,10 +12,11 @@
 //!   short-horizon windows, each predicted from its logged start by the
 //!   twin, by the rig builder's own model and by holding the start.
 //! - [`error`]: what can go wrong, and the exit codes.
-//! - [`output`]: JSON, CSV and Rerun outputs; [`serial`]: capture from a
-//!   serial port.
+//! - [`output`], [`rows`]: the JSON summary and the compared traces as CSV.
 //!
-//! The `replay` binary puts them on the command line (docs/replay.md).
+//! The core reads, replays and identifies without a command line, a
+//! recording format, plotting or a serial port: the `replay` command (crate
+//! `replay-cli`, docs/replay.md) adds those at the edge.
 
 pub mod baseline;
 pub mod capture;
@@ -29,14 +30,12 @@ pub mod logfile;
 pub mod metrics;
 pub mod output;
 pub mod pieces;
-pub mod plot;
 pub mod piecewise;
 pub mod predict;
 pub mod rows;
 pub mod run;
 pub mod scan;
 pub mod schedule;
-pub mod serial;
 pub mod trace;
 
 pub use error::ReplayError;

@@ -6,8 +6,6 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::{Blueprint, TextLogView, TimeSeriesView, Vertical};
-use rerun::TimeColumn;
 
 use crate::error::ReplayError;
 
@@ -138,91 +136,5 @@ impl RowSink for CsvRows {
 
     fn finish(&mut self, _: &[String]) -> Result<(), ReplayError> {
         self.out.flush().map_err(|e| ReplayError::io(&self.path, e))
-    }
-}
-
-/// The timeline of the recording (as in the twin's recordings).
-pub const TIMELINE: &str = "sim_time";
-
-/// Rows per batch of columns sent to the recording: a bounded buffer
-/// (≈ 0.6 MB) and few enough chunks for the viewer.
-const RRD_BATCH: usize = 8192;
-
-/// A Rerun recording with the recorded, twin and fit traces overlaid:
-/// `replay/x/{recorded,twin,fit}`, `replay/theta/{recorded,twin}`,
-/// `replay/duty/{recorded,twin}`, `replay/error/{x_twin,x_fit}` and the
-/// notes under `replay/notes`, sent in batches of rows as they come.
-pub struct RrdRows {
-    path: PathBuf,
-    rec: rerun::RecordingStream,
-    batch: Columns,
-}
-
-fn err(e: impl std::fmt::Display) -> String {
-    format!("recording: {e}")
-}
-
-impl RrdRows {
-    pub fn create(path: &Path, source: &str) -> Result<RrdRows, ReplayError> {
-        let rec = rerun::RecordingStreamBuilder::new("cartpole-replay")
-            .recording_name(format!("replay {source}"))
-            .save(path)
-            .map_err(|e| ReplayError::io(path, format!("cannot write the recording: {e}")))?;
-        let blueprint = Blueprint::new(Vertical::new([
-            TimeSeriesView::new("cart position x [m]").with_origin("/replay/x").into(),
-            TimeSeriesView::new("pendulum angle θ [rad]").with_origin("/replay/theta").into(),
-            TimeSeriesView::new("duty [counts]").with_origin("/replay/duty").into(),
-            TimeSeriesView::new("x error [m]").with_origin("/replay/error").into(),
-            TextLogView::new("notes").with_origin("/replay/notes").into(),
-        ]));
-        blueprint.send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true }).map_err(|e| ReplayError::io(path, err(e)))?;
-        Ok(RrdRows { path: path.to_path_buf(), rec, batch: Columns::default() })
-    }
-
-    fn send_batch(&mut self) -> Result<(), String> {
-        let b = std::mem::take(&mut self.batch);
-        if b.is_empty() {
-            return Ok(());
-        }
-        let rec = &self.rec;
-        let send = |entity: &str, values: Vec<f64>| -> Result<(), String> {
-            let time = TimeColumn::new_duration_secs(TIMELINE, b.t_s.iter().copied());
-            rec.send_columns(entity, [time], rerun::Scalars::new(values).columns_of_unit_batches().map_err(err)?).map_err(err)
-        };
-        send("replay/x/recorded", b.x_recorded.clone())?;
-        send("replay/x/twin", b.x_twin.clone())?;
-        send("replay/x/fit", b.x_fit.clone())?;
-        send("replay/error/x_twin", b.x_twin.iter().zip(&b.x_recorded).map(|(p, q)| p - q).collect())?;
-        send("replay/error/x_fit", b.x_fit.iter().zip(&b.x_recorded).map(|(p, q)| p - q).collect())?;
-        if let (Some(a), Some(t)) = (&b.theta_recorded, &b.theta_twin) {
-            send("replay/theta/recorded", a.clone())?;
-            send("replay/theta/twin", t.clone())?;
-        }
-        send("replay/duty/recorded", b.duty_recorded.iter().map(|d| *d as f64).collect())?;
-        send("replay/duty/twin", b.duty_twin.iter().map(|d| *d as f64).collect())
-    }
-}
-
-impl RowSink for RrdRows {
-    fn row(&mut self, r: &Row) -> Result<(), ReplayError> {
-        self.batch.row(r)?;
-        if self.batch.len() >= RRD_BATCH {
-            self.send_batch().map_err(|e| ReplayError::io(&self.path, e))?;
-        }
-        Ok(())
-    }
-
-    fn finish(&mut self, notes: &[String]) -> Result<(), ReplayError> {
-        let mut end = || -> Result<(), String> {
-            self.send_batch()?;
-            for (name, color) in [("replay/x/recorded", [30, 30, 30]), ("replay/x/twin", [220, 90, 20]), ("replay/x/fit", [40, 110, 220])] {
-                self.rec.log_static(name, &rerun::SeriesLines::new().with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])])).map_err(err)?;
-            }
-            for note in notes {
-                self.rec.log_static("replay/notes", &rerun::TextLog::new(note.as_str())).map_err(err)?;
-            }
-            self.rec.flush_blocking().map_err(err)
-        };
-        end().map_err(|e| ReplayError::io(&self.path, e))
     }
 }

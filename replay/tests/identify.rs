@@ -3,26 +3,12 @@
 //! the logs cannot separate, and refuse what they cannot determine.
 
 use model::Rig;
-use replay::identify::{Case, IdentifyOptions, identify, rig_with};
+use replay::identify::{IdentifyOptions, identify, rig_with};
 use replay::piecewise::{Cut, PieceOptions, replay_pieces};
-use replay::trace::Trace;
 use twin::scenario::Engine;
 
-/// A cart-only step log of `duty` for 0.6 s at 1 ms, positions from the
-/// twin (analytic plant) on `rig`: the truth the fit must recover.
-fn synthetic(rig: &Rig, duty: i16, name: &str) -> Case {
-    let n = 600;
-    let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
-    // At rest for the first 5 ms, so the log's first positions give the
-    // start velocity the run had: 0.
-    let duty = (0..n).map(|i| if i < 5 { 0 } else { duty }).collect();
-    let mut trace = Trace::new(name, "csv", t, vec![0.0; n], duty);
-    let opts = PieceOptions { detached: true, engine: Engine::Analytic, ..PieceOptions::default() };
-    let r = replay_pieces(&trace, rig, Cut::Segments { on_command: false }, None, opts).unwrap();
-    trace.x_m = r.series.x_true.clone();
-    assert!(trace.x_m[..6].iter().all(|x| *x == 0.0), "at rest before the step");
-    Case { name: name.into(), trace, cut: Cut::Segments { on_command: false }, detached: true, weight: 1.0 }
-}
+mod synthetic;
+use synthetic::synthetic;
 
 #[test]
 fn known_motor_constants_are_found_again() {
@@ -103,33 +89,6 @@ fn fit_sets_name_groups_and_keys_and_refuse_the_rest() {
     );
     assert!(parse_fit("motor.resistance").unwrap_err().to_string().contains("expected cart, pendulum, all, latency or a parameter key"));
     assert!(parse_fit("pwm.resolution_counts").unwrap_err().to_string().contains("whole-number"));
-}
-
-#[test]
-fn the_plot_is_a_png_of_one_row_per_log_or_a_clear_refusal() {
-    let seed = Rig::seed().as_measured().unwrap();
-    let cases = vec![synthetic(&seed, 40, "d40"), synthetic(&seed, -60, "d-60")];
-    let mut opts = IdentifyOptions::new(vec!["motor.torque_constant_n_m_a"]);
-    opts.cross_validate = false;
-    let r = identify(&cases, &Rig::seed(), &opts).unwrap();
-    let dir = test_support::scratch("identify_plot");
-    let png_path = dir.join("id.png");
-    match replay::plot::write_identify_plot(&png_path, &cases, &r) {
-        Ok(()) => {
-            let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png_path).unwrap()));
-            let reader = decoder.read_info().unwrap();
-            let info = reader.info();
-            // Cart-only logs: two panels (x, its error) per row, a row per log.
-            assert_eq!((info.width, info.height), (2 * 520, 2 * 260));
-        }
-        Err(e) => {
-            let e = e.to_string();
-            assert!(e.contains("TrueType font") && e.contains("CARTPOLE_FONT"), "{e}");
-            test_support::required("the_plot_is_a_png...", std::path::PathBuf::from(replay::plot::FONT_CANDIDATES[0]), "a TrueType font for --plot (fonts-dejavu-core)");
-        }
-    }
-    let e = replay::plot::write_identify_plot(&dir.join("id.pdf"), &cases, &r).unwrap_err().to_string();
-    assert!(e.contains("expected a file name ending in .svg or .png"), "{e}");
 }
 
 #[test]

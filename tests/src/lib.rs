@@ -19,16 +19,28 @@ pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ sits in the repository root").to_path_buf()
 }
 
-/// `path` when it exists; else `None` after a visible `SKIPPED` line — or,
-/// under CI, a panic: CI must run every test (`what` says how to get it).
+/// Whether this is a CI run: `CI` set to anything (CI systems set it to
+/// `true`, some to `1`). The one rule of every test that can skip.
+pub fn under_ci() -> bool {
+    std::env::var_os("CI").is_some()
+}
+
+/// A test that cannot run here: a visible `SKIPPED` line on a user's
+/// machine; under CI ([`under_ci`]) a panic, because CI must run every test.
+/// `why` says what is missing and how to get it.
+pub fn skip(test: &str, why: &str) {
+    if under_ci() {
+        panic!("{test}: cannot run, and CI must run every test: {why}");
+    }
+    eprintln!("SKIPPED {test}: {why}");
+}
+
+/// `path` when it exists; else [`skip`] (`what` says how to get it) and `None`.
 pub fn required(test: &str, path: PathBuf, what: &str) -> Option<PathBuf> {
     if path.exists() {
         return Some(path);
     }
-    if std::env::var_os("CI").is_some() {
-        panic!("{test}: {} is required under CI but is missing ({what})", path.display());
-    }
-    eprintln!("SKIPPED {test}: {} is missing ({what})", path.display());
+    skip(test, &format!("{} is missing ({what})", path.display()));
     None
 }
 

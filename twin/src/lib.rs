@@ -7,17 +7,20 @@
 //! on it. The controller side is a [`board`] behind the Arduino's pins:
 //! ideal, software in the loop, the firmware in simavr, or a recorded log.
 //! [`sim`] wires them into one deterministic loop on the integer-nanosecond
-//! clock of [`time`]; [`metrics`], [`output`], [`record`] and [`agreement`]
-//! observe it through [`sample`]. [`scenario`] files say what to run, [`suite`] runs a folder
-//! of them, [`campaign`] validates gains over the rig's tolerances with the
-//! loop's [`margins`]. [`cli`] is the `twin` command line; its exit codes
-//! are [`error`]'s.
+//! clock of [`time`]; [`metrics`], [`output`] and [`agreement`] observe it
+//! through [`sample`], and [`record`] is the seam a recording format plugs
+//! into. [`scenario`] files say what to run, [`suite`] runs a folder of
+//! them, [`campaign`] validates gains over the rig's tolerances with the
+//! loop's [`margins`]. Errors and their exit codes are [`error`]'s.
+//!
+//! The core has no command line and writes no recording format: the
+//! `twin-cli` crate is the `twin` command, the `recording` crate writes
+//! Rerun recordings.
 
 pub mod actuator;
 pub mod agreement;
 pub mod board;
 pub mod campaign;
-pub mod cli;
 pub mod disturbance;
 pub mod driver;
 pub mod error;
@@ -28,7 +31,6 @@ pub mod motion;
 pub mod output;
 pub mod plant;
 pub mod record;
-pub mod rig_choice;
 pub mod rng;
 pub mod sample;
 pub mod scenario;

@@ -1,17 +1,17 @@
-//! Every scenario in a folder, headless and in parallel: the entries for a
-//! table, and JUnit XML (through quick-junit) for CI systems. With
+//! Every scenario in a folder, headless and in parallel: the entries a
+//! table or a JUnit report is made of (the CLI writes those). With
 //! firmware ELFs, each scenario runs on the one whose start mode suits it.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use controllers::firmware::{GainsHash, StartMode};
 use rayon::prelude::*;
 
 use crate::error::TwinError;
-use crate::record::Recorder;
+use crate::record::{RecordingSink, run_recorded};
 use crate::scenario::Scenario;
-use crate::sim::{self, Observer, RunOutcome, SimSetup};
+use crate::sim::{RunOutcome, SimSetup};
 
 /// A firmware ELF, how it starts and the gains it carries (its header).
 #[derive(Debug, Clone)]
@@ -82,8 +82,8 @@ pub struct SuiteOptions<'a> {
     pub rig: &'a model::Rig,
     /// Gains that replace every scenario's own.
     pub gains: Option<&'a Path>,
-    /// One recording per scenario here (NAME.rrd).
-    pub rrd_dir: Option<&'a Path>,
+    /// One recording per scenario in this folder (NAME.EXT), by this sink.
+    pub record: Option<(&'a Path, &'a dyn RecordingSink)>,
     /// The firmware ELFs to run on (empty: SIL).
     pub firmware: &'a [FirmwareElf],
 }
@@ -106,21 +106,8 @@ fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
             needs.check(elf.start.mode(), elf.start.swings_up(), elf.gains).map_err(|why| Verdict::Skipped(format!("{}: {why}", elf.path.display())))?;
             setup = setup.with_firmware(&elf.path).map_err(|e| Verdict::Skipped(e.to_string()))?;
         }
-        let mut recorder = match o.rrd_dir {
-            Some(d) => Some(Recorder::create(&d.join(format!("{name}.rrd")), &setup.rig, &scenario.name, setup.record_every()).map_err(Verdict::Error)?.with_energy_target(setup.energy_target())),
-            None => None,
-        };
-        let outcome = {
-            let mut obs: Vec<&mut dyn Observer> = Vec::new();
-            if let Some(r) = recorder.as_mut() {
-                obs.push(r);
-            }
-            sim::run(&setup, &mut obs).map_err(Verdict::Error)?
-        };
-        if let Some(r) = recorder {
-            r.finish().map_err(Verdict::Error)?;
-        }
-        Ok(outcome)
+        let file = o.record.map(|(dir, sink)| (sink, dir.join(format!("{name}.{}", sink.extension()))));
+        run_recorded(&setup, &mut [], file.as_ref().map(|(sink, p)| (*sink, p.as_path(), scenario.name.as_str()))).map_err(Verdict::Error)
     })();
     let result = match result {
         Ok(o) => Verdict::Ran(o),
@@ -132,45 +119,9 @@ fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
 /// Runs every scenario of `dir` on `jobs` threads (0: one per core).
 pub fn run_suite(dir: &Path, options: &SuiteOptions, jobs: usize) -> Result<Vec<Entry>, TwinError> {
     let files = scenario_files(dir)?;
-    if let Some(d) = options.rrd_dir {
+    if let Some((d, _)) = options.record {
         std::fs::create_dir_all(d).map_err(|e| TwinError::io(d, format!("cannot create: {e}")))?;
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| TwinError::Input(format!("cannot start {jobs} threads: {e}")))?;
     Ok(pool.install(|| files.par_iter().map(|f| run_entry(f, options)).collect()))
-}
-
-/// JUnit XML: one testcase per scenario; failed criteria as <failure>,
-/// runs that could not start as <error>, skipped ones as <skipped>.
-pub fn junit_xml(entries: &[Entry]) -> Result<String, TwinError> {
-    use quick_junit::{NonSuccessKind, Report, TestCase, TestCaseStatus, TestSuite};
-    let mut suite = TestSuite::new("scenarios");
-    for e in entries {
-        let status = match &e.result {
-            Verdict::Ran(o) if o.pass => TestCaseStatus::success(),
-            Verdict::Ran(o) => {
-                let failed: Vec<String> = o.criteria.iter().filter(|c| !c.pass).map(|c| format!("{} = {} (limit {})", c.name, c.value, c.limit)).collect();
-                let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
-                s.set_message(failed.join("; ")).set_description(failed.join("\n"));
-                s
-            }
-            Verdict::Skipped(why) => {
-                let mut s = TestCaseStatus::skipped();
-                s.set_message(why.as_str());
-                s
-            }
-            Verdict::Error(err) => {
-                let mut s = TestCaseStatus::non_success(NonSuccessKind::Error);
-                s.set_message(err.to_string()).set_description(err.to_string());
-                s
-            }
-        };
-        let mut case = TestCase::new(e.name.as_str(), status);
-        case.set_classname("scenarios");
-        case.set_time(Duration::from_secs_f64(e.wall_s));
-        case.extra.insert("file".into(), e.file.display().to_string().into());
-        suite.add_test_case(case);
-    }
-    let mut report = Report::new("twin suite");
-    report.add_test_suite(suite);
-    report.to_string().map_err(|e| TwinError::Io { path: PathBuf::from("junit"), message: e.to_string() })
 }

@@ -80,7 +80,7 @@ fn coulomb_estimate_from_the_intercept_of_the_steady_speeds() {
     assert!((fc_quoted - 0.0633).abs() < 5e-4, "{fc_quoted}");
 
     let Some(dir) = data_dir() else {
-        eprintln!("SKIPPED the data part: no step tests at ../shared/data/seed-step-tests (set SEED_STEP_TESTS_DIR)");
+        test_support::skip("the step tests' data part", "no step tests at ../shared/data/seed-step-tests (set SEED_STEP_TESTS_DIR)");
         return;
     };
     let mut measured = Vec::new();

@@ -7,7 +7,8 @@ use std::process::Command;
 pub const F_CPU: u32 = 16_000_000;
 
 /// The ELF of `tests/fixtures/<name>.c`, or `None` (with a visible SKIPPED
-/// line) when avr-gcc is missing. With CI=true a missing avr-gcc fails.
+/// line) when avr-gcc is missing; under CI (`CI` set) a missing avr-gcc
+/// fails (`test_support::skip`).
 pub fn fixture(name: &str) -> Option<PathBuf> {
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(format!("{name}.c"));
     let dir = std::env::temp_dir().join(format!("avrsim-fixtures-{}", std::process::id()));
@@ -26,10 +27,7 @@ pub fn fixture(name: &str) -> Option<PathBuf> {
         }
         Ok(o) => panic!("avr-gcc failed on {}:\n{}", src.display(), String::from_utf8_lossy(&o.stderr)),
         Err(e) => {
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("CI=true but avr-gcc cannot run ({e}): install gcc-avr and avr-libc");
-            }
-            eprintln!("SKIPPED: avr-gcc not found ({e}); install gcc-avr and avr-libc to run this test");
+            test_support::skip(name, &format!("avr-gcc cannot run ({e}): install gcc-avr and avr-libc"));
             None
         }
     }
