@@ -10,10 +10,17 @@
 # targets start from the example lines of docs/serial-log.md.
 #
 #   bash fuzz/corpus.sh            # from anywhere in the clone
+#   bash fuzz/corpus.sh --own      # the project's own files only, as if
+#                                  # ../shared were absent: what the committed
+#                                  # corpus (fuzz/seeds/) is grown from, since
+#                                  # no ../shared data may be committed
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="$root/fuzz/corpus"
 shared="$root/../shared"
+if [ "${1:-}" = "--own" ]; then
+  shared="/nonexistent"
+fi
 rm -rf "$out"
 for t in telemetry_line telemetry_stream telemetry_roundtrip csv_log urdf rig_toml scenario_toml gains_toml; do
   mkdir -p "$out/$t"
@@ -53,7 +60,7 @@ if [ -d "$shared/data" ]; then
     csv_seeds=$((csv_seeds + 2))
   done
 else
-  echo "corpus.sh: no ../shared beside the clone: csv_log starts from the mappings alone" >&2
+  echo "corpus.sh: no ../shared data (absent, or --own): csv_log starts from the mappings alone" >&2
   for m in "$root"/model/rigs/*/logs/*.toml; do
     { cat "$m"; printf '\0'; } | seed csv_log "$(basename "$m" .toml)-mapping"
   done

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds the fuzz targets and runs each for a bounded time, two at a time
-# (this machine has 2 cores), from the seed corpora fuzz/corpus.sh builds.
+# (this machine has 2 cores), from the seed corpora fuzz/corpus.sh builds,
+# the committed corpus (fuzz/seeds/) and the regression inputs
+# (fuzz/regressions/).
 # Fails when any target finds a crash, a leak, a timeout (10 s for one
 # input) or an allocation past 2 GB; the input is left in
 # fuzz/artifacts/<target>/ and the command to reproduce it is printed.
@@ -29,11 +31,11 @@ bin="$root/fuzz/target/x86_64-unknown-linux-gnu/release"
 
 one() { # one TARGET SECONDS
   local t="$1" s="$2" art="$out/$1"
-  mkdir -p "$art" "corpus/$t"
+  mkdir -p "$art" "corpus/$t" "seeds/$t" "regressions/$t"
   # The working corpus grows in a scratch copy, so the seeds stay as built.
   local work="$art/corpus"
   mkdir -p "$work"
-  if "$bin/$t" "$work" "corpus/$t" -max_total_time="$s" -timeout=10 -rss_limit_mb=2048 \
+  if "$bin/$t" "$work" "corpus/$t" "seeds/$t" "regressions/$t" -max_total_time="$s" -timeout=10 -rss_limit_mb=2048 \
       ${FUZZ_RUNS:+-runs="$FUZZ_RUNS"} -artifact_prefix="$art/" -print_final_stats=1 > "$art/log.txt" 2>&1; then
     status=ok
   else

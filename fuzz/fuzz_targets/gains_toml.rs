@@ -1,20 +1,5 @@
-//! A gains file, any text: refused with a message, or read into a file that
-//! writes back out and reads again to the same value (what `twin tune` and
-//! `twin lqr` write is what the twin and the firmware build read).
+//! `gains_toml`: the property is `cartpole_fuzz::targets::gains_toml` (its doc says
+//! what it checks); the workspace's tests run it over the committed corpus.
 #![no_main]
 
-use cartpole_fuzz::exercise_message;
-use controllers::design::gains_file::GainsFile;
-use libfuzzer_sys::fuzz_target;
-
-fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
-    match GainsFile::from_toml_str(text, "fuzz-gains.toml") {
-        Err(e) => exercise_message(&e),
-        Ok(g) => {
-            let written = g.to_toml_string().expect("a file that was read writes out");
-            let again = GainsFile::from_toml_str(&written, "written.toml").expect("what was written reads back");
-            assert_eq!(again, g, "the gains file changed through a write and a read");
-        }
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| cartpole_fuzz::targets::gains_toml(data));

@@ -1,26 +1,5 @@
-//! A URDF, any text: urdf-rs and the project's own checks refuse it with a
-//! message that names the file, or it assembles with the seed's rig.toml
-//! into a rig whose model is usable (finite masses and lengths).
+//! `urdf`: the property is `cartpole_fuzz::targets::urdf` (its doc says
+//! what it checks); the workspace's tests run it over the committed corpus.
 #![no_main]
 
-use std::path::Path;
-
-use cartpole_fuzz::exercise_message;
-use libfuzzer_sys::fuzz_target;
-use model::rig::{RigOrigin, SEED_PROFILE};
-use model::Rig;
-use model::urdf::parse_urdf;
-
-fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
-    let file = Path::new("fuzz.urdf");
-    if let Err(e) = parse_urdf(file, text) {
-        let message = e.to_string();
-        assert!(message.contains("fuzz.urdf"), "an error that does not name the file: {message}");
-        return;
-    }
-    match Rig::from_texts(RigOrigin::Embedded, Path::new("rig.toml"), SEED_PROFILE, file, text) {
-        Ok(rig) => cartpole_fuzz::check_rig(&rig),
-        Err(e) => exercise_message(&e),
-    }
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| cartpole_fuzz::targets::urdf(data));

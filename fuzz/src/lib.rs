@@ -8,6 +8,8 @@
 
 use std::sync::OnceLock;
 
+pub mod targets;
+
 /// The embedded seed rig, loaded once per fuzzing process.
 pub fn seed_rig() -> &'static model::Rig {
     static RIG: OnceLock<model::Rig> = OnceLock::new();
