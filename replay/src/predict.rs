@@ -63,6 +63,7 @@ impl ReplayTwin<'_> {
             hand: None,
             overrides: self.overrides.iter().cloned().collect(),
             criteria: Default::default(),
+            expect: None,
             output: Default::default(),
         };
         if self.rig.hardware.is_none() {

@@ -1,6 +1,7 @@
 //! A suite's entries as JUnit XML (through quick-junit), for CI systems:
-//! one testcase per scenario; failed criteria as `<failure>`, runs that
-//! could not start as `<error>`, skipped ones as `<skipped>`.
+//! one testcase per scenario; a run that is not what its scenario states
+//! (`[expect]`) as `<failure>` with the failed criteria, runs that could
+//! not start as `<error>`, skipped ones as `<skipped>`.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -13,13 +14,15 @@ pub fn junit_xml(entries: &[Entry]) -> Result<String, TwinError> {
     let mut suite = TestSuite::new("scenarios");
     for e in entries {
         let status = match &e.result {
-            Verdict::Ran(o) if o.pass => TestCaseStatus::success(),
-            Verdict::Ran(o) => {
-                let failed: Vec<String> = o.criteria.iter().filter(|c| !c.pass).map(|c| format!("{} = {} (limit {})", c.name, c.value, c.limit)).collect();
-                let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
-                s.set_message(failed.join("; ")).set_description(failed.join("\n"));
-                s
-            }
+            Verdict::Ran(o) => match e.unexpected() {
+                None => TestCaseStatus::success(),
+                Some(why) => {
+                    let failed: Vec<String> = o.criteria.iter().filter(|c| !c.pass).map(|c| format!("{} = {} (limit {})", c.name, c.value, c.limit)).collect();
+                    let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
+                    s.set_message(format!("not as expected: {why}")).set_description(failed.join("\n"));
+                    s
+                }
+            },
             Verdict::Skipped(why) => {
                 let mut s = TestCaseStatus::skipped();
                 s.set_message(why.as_str());

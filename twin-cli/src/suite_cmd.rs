@@ -86,10 +86,12 @@ pub fn print_table(entries: &[Entry]) {
     let passed = entries.iter().filter(|e| e.passed()).count();
     let skipped = entries.iter().filter(|e| e.skipped()).count();
     let failed = entries.len() - passed - skipped;
-    if skipped > 0 {
-        println!("{passed} passed, {failed} failed, {skipped} skipped");
-    } else {
-        println!("{passed} passed, {failed} failed");
+    let unexpected: Vec<(&str, String)> = entries.iter().filter_map(|e| e.unexpected().map(|why| (e.name.as_str(), why))).collect();
+    let ran = entries.iter().filter(|e| matches!(e.result, Verdict::Ran(_))).count();
+    let counts = if skipped > 0 { format!("{passed} passed, {failed} failed, {skipped} skipped") } else { format!("{passed} passed, {failed} failed") };
+    println!("{counts}; {} of {ran} as expected", ran - unexpected.len());
+    for (name, why) in &unexpected {
+        println!("  NOT AS EXPECTED {name}: {why}");
     }
 }
 
@@ -115,7 +117,8 @@ pub fn run(args: &SuiteArgs) -> Result<ExitCode, TwinError> {
 }
 
 /// 2 if a scenario could not be loaded (bad input), else 3 if a run itself
-/// failed, else 1 if a criterion failed, else 0.
+/// failed, else 1 if a run is not what its scenario states (`[expect]`; one
+/// that states nothing must pass), else 0.
 fn exit_code(entries: &[Entry]) -> u8 {
     let errors: Vec<u8> = entries.iter().filter_map(|e| match &e.result {
         Verdict::Error(err) => Some(err.exit_code()),
@@ -125,7 +128,7 @@ fn exit_code(entries: &[Entry]) -> u8 {
         2
     } else if !errors.is_empty() {
         3
-    } else if entries.iter().any(Entry::failed) {
+    } else if entries.iter().any(|e| e.unexpected().is_some()) {
         1
     } else {
         0

@@ -15,7 +15,7 @@ fn the_suite_passes_and_writes_junit() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     let n = std::fs::read_dir(repo_root().join("scenarios")).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "toml")).count();
-    assert!(stdout.contains(&format!("{n} passed, 0 failed")), "{stdout}");
+    assert!(stdout.contains(&format!("{n} passed, 0 failed; {n} of {n} as expected")), "{stdout}");
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(xml.contains(&format!("tests=\"{n}\" failures=\"0\" errors=\"0\"")), "{xml}");
     assert_eq!(xml.matches("<testcase ").count(), n);
@@ -44,7 +44,7 @@ fn gains_with_the_wrong_sign_fail_the_suite_with_a_readable_table() {
     assert!(stdout.contains("✗ must_not_be_killed"), "{stdout}");
     assert!(stdout.contains(" failed"), "{stdout}");
     let xml = std::fs::read_to_string(&junit).unwrap();
-    assert!(xml.contains("<failure message=\"must_not_be_killed"), "{xml}");
+    assert!(xml.contains("<failure message=\"not as expected: failed (must_not_be_killed"), "{xml}");
 }
 
 #[test]
@@ -57,4 +57,32 @@ fn an_unreadable_scenario_is_an_error_row_and_exit_code_2() {
     assert_eq!(out.status.code(), Some(2), "{stdout}");
     assert!(stdout.contains("ERROR") && stdout.contains("broken.toml:2:"), "{stdout}");
     assert!(stdout.contains("1 passed, 1 failed"), "{stdout}");
+}
+
+/// A scenario is held to what it states: one that fails as it says it will
+/// leaves the suite green, and one that passes where it says it fails, or
+/// is killed otherwise than it says, fails the suite (exit 1) by name.
+#[test]
+fn the_suite_holds_each_scenario_to_its_expect() {
+    let dir = scratch("cli_suite_expect");
+    let base = std::fs::read_to_string(repo_root().join("scenarios/balance-5deg.toml")).unwrap();
+    let body = base.split("\n[expect]").next().unwrap().to_string();
+    assert_ne!(body, base, "balance-5deg.toml states its [expect]");
+    // A criterion it cannot meet, and it says so.
+    let failing = body.replace("[criteria]", "[criteria]\nmax_abs_force_n = 0.01");
+    assert_ne!(failing, body);
+    std::fs::write(dir.join("fails-as-stated.toml"), format!("{failing}\n[expect]\nverdict = \"fail\"\nkilled = \"none\"\n")).unwrap();
+    let out = twin(&["suite", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert!(stdout.contains("0 passed, 1 failed; 1 of 1 as expected"), "{stdout}");
+
+    std::fs::write(dir.join("passes-but-says-fail.toml"), format!("{body}\n[expect]\nverdict = \"fail\"\nkilled = \"none\"\n")).unwrap();
+    std::fs::write(dir.join("not-killed-but-says-so.toml"), format!("{body}\n[expect]\nverdict = \"pass\"\nkilled = \"angle\"\n")).unwrap();
+    let out = twin(&["suite", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("1 of 3 as expected"), "{stdout}");
+    assert!(stdout.contains("NOT AS EXPECTED passes-but-says-fail: passed, expected to fail"), "{stdout}");
+    assert!(stdout.contains("NOT AS EXPECTED not-killed-but-says-so: killed: none, expected angle"), "{stdout}");
 }

@@ -11,22 +11,39 @@ use common::run_digest;
 
 const TWIN: &str = env!("CARGO_BIN_EXE_twin");
 
-#[test]
-fn every_scenario_in_sil_is_as_pinned() {
-    let dir = test_support::scratch("sil");
-    let mut files: Vec<String> = std::fs::read_dir(test_support::repo_root().join("scenarios"))
+/// The `*.toml` files of `folder` (relative to the repository), sorted.
+fn scenarios_in(folder: &str) -> Vec<String> {
+    let mut files: Vec<String> = std::fs::read_dir(test_support::repo_root().join(folder))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.ends_with(".toml"))
         .collect();
     files.sort();
-    assert!(files.len() >= 14, "{files:?}");
+    files
+}
+
+/// Every shipped scenario, the seed's and each rig's, pinned whole and held
+/// to its `[expect]` (`common::run_digest`): a scenario whose verdict or
+/// kill changes fails here, whatever its criteria would accept.
+#[test]
+fn every_scenario_in_sil_is_as_pinned() {
+    let dir = test_support::scratch("sil");
+    let seed = scenarios_in("scenarios");
+    assert!(seed.len() >= 27, "{seed:?}");
     let mut all = serde_json::Map::new();
-    for f in &files {
-        let scenario = format!("scenarios/{f}");
-        all.insert(f.clone(), run_digest(&scenario, &[], &dir));
+    for f in &seed {
+        all.insert(f.clone(), run_digest(&format!("scenarios/{f}"), &[], &dir));
     }
     golden::check("sil-scenarios", &Value::Object(all));
+    for rig in ["pendule-pi", "lab-mpc"] {
+        let folder = format!("model/rigs/{rig}/scenarios");
+        let mut all = serde_json::Map::new();
+        for f in scenarios_in(&folder) {
+            all.insert(f.clone(), run_digest(&format!("{folder}/{f}"), &["--rig", &format!("model/rigs/{rig}")], &dir));
+        }
+        assert!(all.len() >= 3, "{folder}: {all:?}");
+        golden::check(&format!("sil-scenarios-{rig}"), &Value::Object(all));
+    }
 }
 
 #[test]

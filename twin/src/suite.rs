@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::error::TwinError;
 use crate::record::{RecordingSink, run_recorded};
-use crate::scenario::Scenario;
+use crate::scenario::{Expect, Scenario};
 use crate::sim::{RunOutcome, SimSetup};
 
 /// A firmware ELF, how it starts and the gains it carries (its header).
@@ -35,6 +35,8 @@ pub struct Entry {
     pub file: PathBuf,
     pub name: String,
     pub result: Verdict,
+    /// What the scenario states it gives (`[expect]`), if it does.
+    pub expect: Option<Expect>,
     pub wall_s: f64,
 }
 
@@ -47,6 +49,15 @@ impl Entry {
     }
     pub fn skipped(&self) -> bool {
         matches!(self.result, Verdict::Skipped(_))
+    }
+    /// A run that is not what its scenario states, and how; a scenario that
+    /// states nothing is held to passing.
+    pub fn unexpected(&self) -> Option<String> {
+        let Verdict::Ran(o) = &self.result else { return None };
+        match &self.expect {
+            Some(e) => e.check(o).err(),
+            None => (!o.pass).then(|| "failed (the scenario states no [expect])".to_string()),
+        }
     }
 }
 
@@ -91,8 +102,10 @@ pub struct SuiteOptions<'a> {
 fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
     let start = Instant::now();
     let name = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut expect = None;
     let result = (|| {
         let scenario = Scenario::load(file).map_err(|e| Verdict::Error(e.into()))?;
+        expect = scenario.expect;
         let mut setup = SimSetup::prepare(&scenario, file, o.rig, o.gains).map_err(Verdict::Error)?;
         if !o.firmware.is_empty() {
             let needs = setup.firmware_needs().map_err(Verdict::Skipped)?;
@@ -113,7 +126,7 @@ fn run_entry(file: &Path, o: &SuiteOptions) -> Entry {
         Ok(o) => Verdict::Ran(o),
         Err(v) => v,
     };
-    Entry { file: file.to_path_buf(), name, result, wall_s: start.elapsed().as_secs_f64() }
+    Entry { file: file.to_path_buf(), name, result, expect, wall_s: start.elapsed().as_secs_f64() }
 }
 
 /// Runs every scenario of `dir` on `jobs` threads (0: one per core).

@@ -499,6 +499,8 @@ pub fn sample_scenario(
             balanced_for_s: lim.balanced_for_s,
             ..Criteria::default()
         },
+        // A draw states no outcome: the campaign judges it.
+        expect: None,
         output: OutputSpec::default(),
     })
 }

@@ -10,7 +10,7 @@ use crate::sim::{RunOutcome, SimSetup};
 /// The JSON summary of one run.
 pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
     let m = &o.metrics;
-    json!({
+    let mut summary = json!({
         "scenario": setup.scenario.name,
         "scenario_file": setup.scenario_path.display().to_string(),
         "rig": setup.rig.id,
@@ -48,7 +48,11 @@ pub fn summary_json(setup: &SimSetup, o: &RunOutcome) -> Value {
         "plant_measured": setup.measured.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
         "pil": o.pil,
         "events": o.events.iter().map(|e| json!({"t_s": e.t_s, "text": e.to_string()})).collect::<Vec<_>>(),
-    })
+    });
+    // What the scenario states it gives, and whether it did.
+    summary["expect"] = json!(setup.scenario.expect);
+    summary["as_expected"] = json!(setup.scenario.expect.map(|e| e.check(o).is_ok()));
+    summary
 }
 
 /// Which balancing additions the controller runs (`observer`, `integral`,
@@ -127,6 +131,12 @@ pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
         print_pil(p);
     }
     println!("  verdict: {}", if o.pass { "PASS" } else { "FAIL" });
+    if let Some(e) = &setup.scenario.expect {
+        match e.check(o) {
+            Ok(()) => println!("  as the scenario expects ([expect])"),
+            Err(why) => println!("  NOT AS THE SCENARIO EXPECTS ([expect]): {why}"),
+        }
+    }
 }
 
 /// The PIL figures: what the simulator measured about the firmware.

@@ -15,6 +15,9 @@
 //! [criteria]
 //! must_not_be_killed = true
 //! max_abs_theta_rad = 0.2
+//! [expect]             # the outcome the suite holds it to
+//! verdict = "pass"
+//! killed = "none"
 //! ```
 //!
 //! Every table and key is described on its struct below and in
@@ -30,8 +33,10 @@ use serde::{Deserialize, Serialize};
 pub use crate::driver::PwmModel;
 
 mod check;
+mod expect;
 
 pub use check::ScenarioError;
+pub use expect::{Expect, ExpectedKill, ExpectedVerdict};
 
 /// The default scenario of `twin run`: the seed rig balancing from 5°, where
 /// the seed firmware takes over from the user's hand.
@@ -63,6 +68,10 @@ pub struct Scenario {
     pub overrides: BTreeMap<String, f64>,
     #[serde(default)]
     pub criteria: Criteria,
+    /// The outcome the scenario states for itself (every shipped scenario
+    /// does; `expect`'s module doc).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expect: Option<Expect>,
     #[serde(default)]
     pub output: OutputSpec,
 }
