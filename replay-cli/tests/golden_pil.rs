@@ -1,5 +1,8 @@
 //! Golden test of the `replay` binary on a log the firmware wrote in simavr
-//! (feature `pil`; `test_support::golden` says how golden tests work).
+//! (feature `pil`; `test_support::golden` says how golden tests work). The
+//! replay is pinned, not the log's bytes: each record carries the step's
+//! cycle count, which moves with every change to the firmware's code, while
+//! what the replay reads (positions, duties, modes, times) is behaviour.
 #![cfg(feature = "pil")]
 
 use serde_json::json;
@@ -20,5 +23,5 @@ fn a_closed_loop_replay_of_a_firmware_log_is_as_pinned() {
     let setup = setup.with_firmware(&test_support::repo_root().join(&balance)).unwrap().with_uart_log(&log);
     twin::sim::run(&setup, &mut []).unwrap();
     let v = replay_digest(&["run", "target/test-scratch/replay-closed/balance.log"], &dir);
-    golden::check("replay-closed-pil", &json!({ "log": golden::file_digest(&log), "replay": v }));
+    golden::check("replay-closed-pil", &json!({ "replay": v }));
 }

@@ -68,19 +68,26 @@ pub fn blessing() -> bool {
     std::env::var_os("GOLDEN_BLESS").is_some_and(|v| v == "1")
 }
 
+/// `tests/golden/NAME.json`'s value; under `GOLDEN_BLESS=1` `fresh`
+/// (volatile keys removed) is written there first. For goldens a test
+/// compares with tolerances of its own; [`check`] compares exactly.
+pub fn pinned(name: &str, fresh: &Value) -> Value {
+    let path = crate::repo_root().join("tests/golden").join(format!("{name}.json"));
+    if blessing() {
+        let text = serde_json::to_string_pretty(&strip(fresh)).expect("JSON") + "\n";
+        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        eprintln!("golden {name}: written to {}", path.display());
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e} (GOLDEN_BLESS=1 writes it)", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// Compares `fresh` (volatile keys removed) with `tests/golden/NAME.json`,
 /// or writes it there under `GOLDEN_BLESS=1`.
 pub fn check(name: &str, fresh: &Value) {
     let fresh = strip(fresh);
+    let golden = pinned(name, &fresh);
     let path = crate::repo_root().join("tests/golden").join(format!("{name}.json"));
-    if blessing() {
-        let text = serde_json::to_string_pretty(&fresh).expect("JSON") + "\n";
-        std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        eprintln!("golden {name}: written to {}", path.display());
-        return;
-    }
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e} (GOLDEN_BLESS=1 writes it)", path.display()));
-    let golden: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut diffs = Vec::new();
     differences(&golden, &fresh, name, &mut diffs);
     assert!(diffs.is_empty(), "{name} differs from {}:\n  {}", path.display(), diffs.join("\n  "));
