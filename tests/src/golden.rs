@@ -82,14 +82,20 @@ pub fn pinned(name: &str, fresh: &Value) -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// Where `fresh` differs from `golden` by [`check`]'s rule (every key of
+/// the golden there, with the same value), as readable lines under `name`.
+pub fn diff(golden: &Value, fresh: &Value, name: &str) -> Vec<String> {
+    let mut diffs = Vec::new();
+    differences(golden, &strip(fresh), name, &mut diffs);
+    diffs
+}
+
 /// Compares `fresh` (volatile keys removed) with `tests/golden/NAME.json`,
 /// or writes it there under `GOLDEN_BLESS=1`.
 pub fn check(name: &str, fresh: &Value) {
-    let fresh = strip(fresh);
-    let golden = pinned(name, &fresh);
+    let golden = pinned(name, fresh);
     let path = crate::repo_root().join("tests/golden").join(format!("{name}.json"));
-    let mut diffs = Vec::new();
-    differences(&golden, &fresh, name, &mut diffs);
+    let diffs = diff(&golden, fresh, name);
     assert!(diffs.is_empty(), "{name} differs from {}:\n  {}", path.display(), diffs.join("\n  "));
 }
 
