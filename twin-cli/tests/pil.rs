@@ -363,7 +363,7 @@ fn the_pil_suite_fails_on_the_wrong_sign_and_skips_what_no_firmware_can_run() {
     let fw = twin::suite::probe_firmware(&[wrong.clone(), startup.clone()]).unwrap();
     assert_eq!(fw.iter().map(|f| f.start).collect::<Vec<_>>(), [StartMode::Running, StartMode::Homing]);
     let rig = Rig::seed();
-    let entries = run_suite(&dir, &SuiteOptions { rig: &rig, gains: None, rrd_dir: None, firmware: &fw }, 2).unwrap();
+    let entries = run_suite(&dir, &SuiteOptions { rig: &rig, gains: None, record: None, firmware: &fw }, 2).unwrap();
     // The CLI's exit codes: a skipped scenario is not a failure; a failed one is.
     let d = dir.to_str().unwrap();
     if let Some(balance) = elf("balance") {
