@@ -164,13 +164,8 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
 
         if let Some(event) = out.event {
             let e = EventLine { seq, t_us: now_us, event };
-            let sent = match telemetry::encode_event(&e, &mut line) {
-                Some(n) => line.get(..n).is_some_and(uart::queue),
-                None => false,
-            };
-            if !sent {
-                dropped = dropped.wrapping_add(1);
-            }
+            let encoded = telemetry::encode_event(&e, &mut line);
+            uart::queue_encoded(&line, encoded, &mut dropped);
         }
         let record = Record {
             seq,
@@ -190,13 +185,7 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         {
             encode_cycles = timer::cycles_since(encode_start);
         }
-        let sent = match encoded {
-            Some(n) => line.get(..n).is_some_and(uart::queue),
-            None => false,
-        };
-        if !sent {
-            dropped = dropped.wrapping_add(1);
-        }
+        uart::queue_encoded(&line, encoded, &mut dropped);
         seq = seq.wrapping_add(1);
         #[cfg(feature = "bench-loop-cycles")]
         {

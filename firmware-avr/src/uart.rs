@@ -68,6 +68,16 @@ pub fn queue(line: &[u8]) -> bool {
     true
 }
 
+/// Queues the first `encoded` bytes of `line` (an encoder's result: `None`
+/// when the line did not fit); a line that did not fit or found the ring
+/// full is counted in `dropped`, which the next record reports.
+pub fn queue_encoded(line: &[u8], encoded: Option<usize>, dropped: &mut u32) {
+    let sent = encoded.and_then(|n| line.get(..n)).is_some_and(queue);
+    if !sent {
+        *dropped = dropped.wrapping_add(1);
+    }
+}
+
 /// Every queued byte has gone to the shift register.
 #[cfg_attr(not(feature = "sim"), allow(dead_code))]
 pub fn idle() -> bool {
