@@ -152,6 +152,7 @@ fn env_or(name: &str, default: f64) -> f64 {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): a soak of the capture under faults, 39 s"]
 fn capture_soak_with_faults() {
     let data_s = env_or("CAPTURE_SOAK_DATA_S", 600.0);
     let speed = env_or("CAPTURE_SOAK_SPEED", 20.0);

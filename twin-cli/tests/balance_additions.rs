@@ -49,6 +49,7 @@ fn the_integral_centres_the_cart_the_gains_alone_leave_off_centre() {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): a full twin tune, 82 s"]
 fn twin_tune_with_the_additions_writes_the_committed_design() {
     let dir = scratch("balance_additions_tune");
     let out_file = dir.join("gains.toml");
@@ -81,6 +82,7 @@ fn p95(r: &Value, m: &str) -> f64 {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): 1000-run campaigns, 22 s"]
 fn across_a_1000_run_campaign_the_lqi_design_meets_the_targets_and_is_safe_with_taps() {
     let dir = scratch("balance_additions_campaign");
     let quiet = campaign(&dir, "no-tap", LQI, &["--tap", "0"]);

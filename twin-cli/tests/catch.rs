@@ -67,6 +67,7 @@ fn the_tuned_designs_lose_a_hand_lift_and_keep_it_when_caught_gently() {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): 1000-run campaigns with taps, 35 s"]
 fn the_caught_lqi_design_is_safe_and_quiet_across_a_campaign() {
     let dir = scratch("catch_campaign");
     for (name, tap) in [("no-tap", "0"), ("tap", "0.01")] {

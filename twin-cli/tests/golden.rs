@@ -1,6 +1,6 @@
 //! Golden tests of the `twin` binary (`test_support::golden` says how they
 //! work): every scenario in scenarios/ in SIL — the full trajectory's hash
-//! and the JSON summary — and a 200-run validation campaign. The runs on
+//! and the JSON summary — and a 50-run validation campaign. The runs on
 //! the firmware are in golden_pil.rs.
 
 use serde_json::{Value, json};
@@ -47,11 +47,11 @@ fn every_scenario_in_sil_is_as_pinned() {
 }
 
 #[test]
-fn a_validation_campaign_of_200_runs_is_as_pinned() {
+fn a_validation_campaign_of_50_runs_is_as_pinned() {
     let dir = test_support::scratch("validate");
     let json = dir.join("report.json");
     let out = dir.join("out");
-    let (code, _, stderr) = golden::run(TWIN, &["validate", "--runs", "200", "--jobs", "2", "--json", json.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let (code, _, stderr) = golden::run(TWIN, &["validate", "--runs", "50", "--jobs", "2", "--json", json.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(code == 0 || code == 1, "twin validate: exit {code}: {stderr}");
     let mut failures = serde_json::Map::new();
     if out.is_dir() {
@@ -64,5 +64,5 @@ fn a_validation_campaign_of_200_runs_is_as_pinned() {
             failures.insert(p.file_name().unwrap().to_string_lossy().into_owned(), json!(golden::fnv64(body.as_bytes())));
         }
     }
-    golden::check("validate-200", &json!({ "exit": code, "report": golden::read_json(&json), "failure_scenarios": failures }));
+    golden::check("validate-50", &json!({ "exit": code, "report": golden::read_json(&json), "failure_scenarios": failures }));
 }

@@ -90,6 +90,7 @@ fn waiting_for_a_lift_without_a_hand_and_bad_hand_lift_flags_are_refused() {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): three full twin tunes with hand lifts, 112 s"]
 fn twin_tune_refuses_every_design_that_loses_the_hand_and_with_the_builders_catch_finds_one_that_keeps_it() {
     let dir = scratch("hand_lift_tune");
     // Alone, every candidate of the grid loses hand lifts or lives at the

@@ -74,6 +74,7 @@ fn campaign_p95(dir: &std::path::Path, name: &str, extra: &[&str]) -> (f64, f64,
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): a 1000-run campaign, 21 s"]
 fn across_a_1000_run_campaign_the_p95_steady_rms_meets_the_targets() {
     let dir = scratch("quiet_balance_campaign");
     // Over the rig's tolerances, encoder jitter and loop timing, no tap.
@@ -88,6 +89,7 @@ fn across_a_1000_run_campaign_the_p95_steady_rms_meets_the_targets() {
 }
 
 #[test]
+#[ignore = "long tier (.ci/long): a full twin tune, 77 s"]
 fn twin_tune_writes_the_committed_tuned_gains() {
     let dir = scratch("quiet_balance_tune");
     // Onto a copy of the swing-up design: its [swing_up] table is kept.
