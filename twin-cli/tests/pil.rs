@@ -298,6 +298,23 @@ fn a_firmware_with_k_of_the_wrong_sign_is_killed_by_the_angle_rule() {
     assert!(o.events.iter().any(|e| e.to_string().starts_with("KILLED (angle)")), "{:?}", o.events);
 }
 
+/// The firmware built with the swing-up: the start-up sequence, then the
+/// pendulum pumped up from hanging and caught, every step (the pumping's
+/// too) within the deadline.
+#[test]
+fn the_swing_up_firmware_swings_up_and_balances_within_its_deadline() {
+    let Some(swingup) = elf("swingup") else { return };
+    let s = setup("swing-up-startup.toml").with_firmware(&swingup).unwrap();
+    let o = sim::run(&s, &mut []).unwrap();
+    assert!(o.pass, "{:?} {:?}", o.criteria, o.events);
+    assert_eq!(o.metrics.kill_reason, None);
+    assert!(o.metrics.balancing_from_s.is_some(), "never caught: {:?}", o.events);
+    let p = o.pil.as_ref().unwrap();
+    assert!(p.step_cycles_swinging_max > 0, "no step in SWINGING_UP");
+    assert!(p.step_cycles_swinging_max as u64 <= p.deadline_cycles && p.missed_deadlines == 0, "SWINGING_UP step max {} of {} cycles, missed {}", p.step_cycles_swinging_max, p.deadline_cycles, p.missed_deadlines);
+    assert!(p.ram_free_bytes >= 512, "{} B never touched", p.ram_free_bytes);
+}
+
 #[test]
 fn the_start_up_sequence_runs_on_the_firmware_as_flashed() {
     let Some(startup) = elf("startup") else { return };

@@ -379,13 +379,20 @@ impl<'s> Sim<'s> {
         let mut criteria = evaluate(&sc.criteria, &metrics);
         let pil = self.data.board.finish()?;
         if let Some(p) = &pil {
-            // Every firmware run: the stack must leave its headroom.
+            // Every firmware run: the stack must leave its headroom, and
+            // every step must have written its duty by the deadline.
             let min = controllers::firmware::MIN_FREE_RAM_BYTES;
             criteria.push(CriterionResult {
                 name: "firmware_ram_free_bytes".into(),
                 pass: p.ram_free_bytes >= min,
                 value: serde_json::json!(p.ram_free_bytes),
                 limit: serde_json::json!(min),
+            });
+            criteria.push(CriterionResult {
+                name: "firmware_missed_deadlines".into(),
+                pass: p.missed_deadlines == 0,
+                value: serde_json::json!(p.missed_deadlines),
+                limit: serde_json::json!(0),
             });
         }
         let pass = criteria.iter().all(|c| c.pass);
