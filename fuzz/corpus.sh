@@ -22,7 +22,8 @@ if [ "${1:-}" = "--own" ]; then
   shared="/nonexistent"
 fi
 rm -rf "$out"
-for t in telemetry_line telemetry_stream telemetry_roundtrip csv_log urdf rig_toml scenario_toml gains_toml; do
+# Every target: one per file in fuzz_targets/.
+for t in $(cd "$root/fuzz/fuzz_targets" && ls *.rs | sed 's/\.rs$//'); do
   mkdir -p "$out/$t"
 done
 

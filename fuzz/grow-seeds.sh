@@ -14,7 +14,8 @@ seconds="${1:?usage: fuzz/grow-seeds.sh SECONDS [TARGET...]}"
 shift
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-  targets=(telemetry_line telemetry_stream telemetry_roundtrip csv_log urdf rig_toml scenario_toml gains_toml)
+  # Every target: one per file in fuzz_targets/.
+  mapfile -t targets < <(cd fuzz_targets && ls *.rs | sed 's/\.rs$//')
 fi
 export RUSTC_BOOTSTRAP=1
 cargo fuzz build -O --debug-assertions

@@ -16,6 +16,18 @@ fn inputs(dir: &Path) -> Vec<PathBuf> {
     files
 }
 
+/// Every fuzz binary (fuzz/fuzz_targets/NAME.rs) has its property in
+/// `targets::ALL`, so none is left out of the corpus run below.
+#[test]
+fn every_fuzz_target_is_in_the_corpus_run() {
+    let dir = test_support::repo_root().join("fuzz/fuzz_targets");
+    let mut binaries: Vec<String> = inputs(&dir).iter().filter_map(|p| p.file_stem()?.to_str().map(str::to_string)).collect();
+    binaries.sort();
+    let mut listed: Vec<String> = ALL.iter().map(|(n, _)| n.to_string()).collect();
+    listed.sort();
+    assert_eq!(binaries, listed, "fuzz/fuzz_targets/ against cartpole_fuzz::targets::ALL");
+}
+
 #[test]
 fn every_committed_input_keeps_its_targets_property() {
     let fuzz = test_support::repo_root().join("fuzz");
