@@ -19,7 +19,7 @@
 //! end of the ramp the additions start as they do at a catch today: the
 //! integral from zero, the filter from the per-axis estimate.
 
-use crate::config::Gains;
+use crate::gains::Gains;
 use crate::estimator::StateEstimate;
 use crate::lqr::state_feedback_n;
 

@@ -4,22 +4,16 @@
 //! whole configuration in a `const` and the twin can build one from its rig
 //! model. No serde: the core must build for AVR without `std`.
 
-use crate::actuator::ActuatorScales;
-use crate::encoder::{m_per_count, rad_per_count};
-use crate::estimator::TrackingGains;
 use crate::catch::CatchGains;
 use crate::compensation::{DeadBandFeedForward, IntegralAction};
 use crate::observer::ObserverGains;
 use crate::swing_up::SwingUpConfig;
 
-/// The LQR gain row and the cart set-point it regulates to.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gains {
-    /// K for the state (θ, θ̇, x − x_ref, ẋ); F = −K·state.
-    pub k: [f32; 4],
-    /// Cart set-point in metres from the track centre.
-    pub x_ref_m: f32,
-}
+// The parameter types of the stages below, where a configuration names
+// them (each is defined with the stage that uses it).
+pub use crate::encoder::EncoderConfig;
+pub use crate::estimator::VelocityEstimatorKind;
+pub use crate::gains::Gains;
 
 /// What the balancing law uses beyond the gain row and the per-axis
 /// estimator; each is absent on the seed (`None`: as the seed firmware).
@@ -68,27 +62,6 @@ impl BalanceOptions {
     pub const fn has_additions(&self) -> bool {
         self.observer.is_some() || self.integral.is_some() || self.dead_band.is_some()
     }
-}
-
-/// Which velocity estimator the controller runs for both encoders.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum VelocityEstimatorKind {
-    /// A backward difference over the last `samples` samples (2..=10; the
-    /// seed firmware's spans 10).
-    BackwardDifference { samples: u8 },
-    /// A steady-state α-β-γ tracking filter (see `estimator.rs`).
-    Tracking(TrackingGains),
-}
-
-/// One incremental encoder as the firmware decodes it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct EncoderConfig {
-    /// Counts per revolution after decoding (x2 decoding of 512 pulses: 1024).
-    pub counts_per_rev: i32,
-    /// +1 or −1: maps the decoder's count direction onto the state convention
-    /// (θ > 0 bob toward −x; x > 0 toward the motor end). Anything negative is
-    /// treated as −1, anything else as +1.
-    pub sign: i8,
 }
 
 /// All constants of the firmware core.
@@ -150,88 +123,8 @@ pub struct ControllerConfig {
 }
 
 impl ControllerConfig {
-    /// The seed rig (chrisdoble/self-balancing-inverted-pendulum) with its
-    /// flashed 2 ms sampled-data gains and its backward-difference estimator.
-    pub const fn seed() -> Self {
-        Self {
-            cart_encoder: EncoderConfig { counts_per_rev: 1024, sign: 1 },
-            pendulum_encoder: EncoderConfig { counts_per_rev: 1024, sign: 1 },
-            pulley_radius_m: 0.00965,
-            actuator_c_m_s2_per_v: 6.50454,
-            actuator_d_per_s: -33.0202,
-            cart_mass_kg: 0.103,
-            supply_v: 24.0,
-            pwm_max: 255,
-            duty_cap: 100,
-            control_period_s: 0.002,
-            // At rest the cap gives m1·c·(100/255·24 V) ≈ 6.3 N; 20 N only
-            // catches nonsense and never binds before the duty cap does.
-            force_limit_n: 20.0,
-            half_travel_m: 0.4625,
-            kill_margin_m: 0.1,
-            kill_angle_rad: core::f32::consts::FRAC_PI_4,
-            lift_window_rad: 5.0 * core::f32::consts::PI / 180.0,
-            still_band_rad: 0.0175,
-            still_samples: 20,
-            still_sample_period_us: 100_000,
-            homing_duty: 10,
-            centring_duty: 10,
-            jog_duty: 5,
-            jog_duration_us: 100_000,
-            velocity_estimator: VelocityEstimatorKind::BackwardDifference { samples: 10 },
-            gains: Gains { k: [9.35777, 2.05238, -0.968795, -1.56884], x_ref_m: 0.0 },
-            balance: BalanceOptions::NONE,
-            swing_up: None,
-        }
-    }
-
-    /// The seed rig, but with the tracking filter instead of the seed's
-    /// backward difference.
-    pub const fn seed_with_tracking() -> Self {
-        let mut config = Self::seed();
-        config.velocity_estimator = VelocityEstimatorKind::Tracking(TrackingGains::SEED_2MS);
-        config
-    }
-
     /// |x| beyond which Running is killed (0.3625 m on the seed rig).
     pub const fn track_kill_m(&self) -> f32 {
         self.half_travel_m - self.kill_margin_m
-    }
-
-    /// The constants the control step uses, derived once from this
-    /// configuration (see [`DerivedConstants`]).
-    pub const fn derived(&self) -> DerivedConstants {
-        DerivedConstants::new(self)
-    }
-}
-
-/// Everything the control step needs that follows from the configuration
-/// alone: computed once (the controller's `const` constructor does it), so
-/// no step recomputes a per-count scale or divides by a constant.
-///
-/// Each value is the very expression the per-step code used to evaluate,
-/// rounded once to f32 the same way, so positions and the kill limit are bit
-/// for bit what they were; only force → duty multiplies by reciprocals where
-/// it used to divide (see `actuator.rs`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DerivedConstants {
-    /// Pendulum radians per count: 2π / counts_per_rev (0 if that is ≤ 0).
-    pub theta_rad_per_count: f32,
-    /// Cart metres per count: (2π / counts_per_rev) · pulley radius.
-    pub x_m_per_count: f32,
-    /// |x| beyond which Running is killed: half_travel_m − kill_margin_m.
-    pub track_kill_m: f32,
-    /// Force → duty scales (1/m1, 1/c, PWM counts per volt, the cap).
-    pub actuator: ActuatorScales,
-}
-
-impl DerivedConstants {
-    pub const fn new(config: &ControllerConfig) -> Self {
-        Self {
-            theta_rad_per_count: rad_per_count(&config.pendulum_encoder),
-            x_m_per_count: m_per_count(&config.cart_encoder, config.pulley_radius_m),
-            track_kill_m: config.track_kill_m(),
-            actuator: ActuatorScales::new(config),
-        }
     }
 }

@@ -6,23 +6,14 @@ use crate::compensation::Integrator;
 use crate::lqr::{lqr_force_raw_n, saturate_force_n};
 use crate::observer::Observer;
 use crate::swing_up::swing_up_accel;
-use crate::config::{Arithmetic, ControllerConfig, DerivedConstants};
+pub use crate::board::BoardInputs;
+use crate::config::{Arithmetic, ControllerConfig};
+use crate::derived::DerivedConstants;
 use crate::counts_law::{CountsEstimator, CountsLaw};
 use crate::encoder::signed_counts;
 use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
 use crate::lqr::lqr_force_n;
 use crate::supervisor::{Command, Event, Mode, Supervisor};
-
-/// Everything the firmware reads from the board each period.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct BoardInputs {
-    /// Cart encoder counter (x2 decoding), as accumulated by the ISR.
-    pub cart_counts: i32,
-    /// Pendulum encoder counter (x2 decoding), as accumulated by the ISR.
-    pub pendulum_counts: i32,
-    /// D6 HIGH: the switch at the motor end (x = +half-travel) is closed.
-    pub limit_switch_pressed: bool,
-}
 
 /// Everything one step decides.
 #[derive(Clone, Copy, Debug, PartialEq)]

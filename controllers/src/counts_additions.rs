@@ -25,7 +25,7 @@
 //! k_i and the ramp's slope within 0.4 % and 0.2 % of the float law's. A
 //! design whose g or q would be under 64 (1 % steps) is refused.
 
-use crate::counts_law::{abs_f64 as abs, round_i64};
+use crate::fixed::{DUTY_FRACTION_BITS, abs_f64 as abs, round_i64};
 
 /// Fraction bits of the integral's sum (quarters of a count).
 pub const SUM_FRACTION_BITS: u32 = 2;
@@ -103,7 +103,7 @@ impl CountsIntegral {
             return Err(AdditionFoldError::TooLarge);
         }
         let sum_max = sum_max as i32;
-        let real = -k_i * per_unit_m_s * duty_per_n * (1u32 << crate::counts_law::DUTY_FRACTION_BITS) as f64;
+        let real = -k_i * per_unit_m_s * duty_per_n * (1u32 << DUTY_FRACTION_BITS) as f64;
         match scaled_gain(real, if sum_max > 0 { sum_max as f64 } else { 1.0 }) {
             Ok(per_sum) => Ok(Self { per_sum, sum_max }),
             Err(e) => Err(e),
@@ -141,7 +141,7 @@ impl CountsIntegral {
 impl CountsDeadBand {
     /// From the offset (N), 1/band (1/N) and the duty per newton.
     pub const fn fold(offset_n: f64, per_band_n: f64, duty_per_n: f64) -> Result<Self, AdditionFoldError> {
-        let unit = duty_per_n * (1u32 << crate::counts_law::DUTY_FRACTION_BITS) as f64;
+        let unit = duty_per_n * (1u32 << DUTY_FRACTION_BITS) as f64;
         let ok = offset_n >= 0.0 && offset_n < f64::INFINITY && per_band_n > 0.0 && per_band_n < f64::INFINITY && unit > 0.0 && unit < f64::INFINITY;
         if !ok {
             return Err(AdditionFoldError::BadScales);

@@ -23,16 +23,14 @@
 //! the fold checks.
 
 use crate::catch::CatchGains;
-use crate::counts_law::CountsGains;
+use crate::counts_gains::CountsGains;
+pub use crate::counts_gains::MAX_BLEND_SPAN;
+use crate::fixed::round_i64;
 
 /// Fraction bits of the share as the ramp counts it down.
 const SHARE_BITS: u32 = 24;
 /// The share as the blend reads it: 2⁻¹² (mul_q12's scale).
 const BLEND_SHIFT: u32 = SHARE_BITS - 12;
-
-/// The largest |g_catch − g_own| the blend can take: its products
-/// (`scale_q12`) then stay under 2³¹, and so does the difference itself.
-pub const MAX_BLEND_SPAN: i64 = (1 << 30) - 1;
 
 /// The catch's gains on the integer law's scale, and its hold and ramp in
 /// periods.
@@ -55,8 +53,8 @@ impl CountsCatch {
     /// `gains` and its cart biases (by the law's fold, `CountsLaw::fold`).
     pub const fn new(catch: &CatchGains, gains: CountsGains, biases: [i32; 2], period_s: f64) -> Self {
         let period_us = period_s * 1e6;
-        let hold = crate::counts_law::round_i64(catch.hold_us as f64 / period_us);
-        let ramp = crate::counts_law::round_i64(catch.ramp_us as f64 / period_us);
+        let hold = round_i64(catch.hold_us as f64 / period_us);
+        let ramp = round_i64(catch.ramp_us as f64 / period_us);
         let hold_periods = if hold < 1 { 1 } else if hold > u32::MAX as i64 { u32::MAX } else { hold as u32 };
         let ramp_periods = if ramp < 0 { 0 } else if ramp > u32::MAX as i64 { u32::MAX } else { ramp as u32 };
         let share_step = if ramp_periods == 0 { 1 << SHARE_BITS } else { (1u32 << SHARE_BITS) / ramp_periods };

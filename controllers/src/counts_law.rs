@@ -36,23 +36,14 @@
 //! supervisor has already killed the run.
 
 use crate::config::{ControllerConfig, VelocityEstimatorKind};
-use crate::counts_additions::{AdditionFoldError, CountsDeadBand, CountsIntegral, SUM_FRACTION_BITS};
-use crate::counts_catch::{CatchPhase, CountsCatch, MAX_BLEND_SPAN, blend, blend_gains};
+use crate::counts_additions::{CountsDeadBand, CountsIntegral, SUM_FRACTION_BITS};
+use crate::counts_catch::{CatchPhase, CountsCatch, blend, blend_gains};
+pub use crate::counts_gains::{CountsFoldError, CountsGains, MAX_BLEND_SPAN};
+use crate::counts_gains::{BLEND_ROUNDING, gain};
+pub use crate::fixed::DUTY_FRACTION_BITS;
+use crate::fixed::{ONE, abs_f64, round_i64, tri};
 use crate::encoder::{m_per_count, rad_per_count};
 use crate::estimator::{BACKWARD_DIFFERENCE_SAMPLES, backward_difference_span, next_slot, slot_back};
-
-macro_rules! tri {
-    ($e:expr) => {
-        match $e {
-            Ok(v) => v,
-            Err(e) => return Err(e),
-        }
-    };
-}
-
-/// Fraction bits of the law's fixed-point duty.
-pub const DUTY_FRACTION_BITS: u32 = 16;
-const ONE: f64 = (1u32 << DUTY_FRACTION_BITS) as f64;
 
 /// The law's gains folded into per-count integers (units 2⁻¹⁶ duty), and
 /// the input bounds its overflow proof covers. Integers only: on the AVR
@@ -88,127 +79,6 @@ pub struct CountsLaw {
     pub cart_biases: [CartBias; 2],
 }
 
-/// A K for (θ, θ̇, x − x_ref, ẋ) folded onto the counts (units 2⁻¹⁶ duty).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct CountsGains {
-    /// Per pendulum count from upright: −kθ·rθ·d_F.
-    pub per_theta_count: i32,
-    /// Per pendulum count moved over the full window: −kθ̇·rθ/(nT)·d_F.
-    pub per_theta_window_count: i32,
-    /// Per cart count from the re-centred zero: −kx·rx·d_F.
-    pub per_x_count: i32,
-    /// Per cart count moved over the full window: −kẋ·rx/(nT)·d_F.
-    pub per_x_window_count: i32,
-}
-
-impl CountsGains {
-    /// `k` on counts of rθ rad and rx m, a window of `window_s`, at
-    /// `duty_per_n` duty counts per newton.
-    const fn fold(k: [f32; 4], r_theta: f64, r_x: f64, window_s: f64, duty_per_n: f64) -> Result<Self, CountsFoldError> {
-        let [k_theta, k_theta_dot, k_x, k_x_dot] = k;
-        let (k_theta, k_theta_dot, k_x, k_x_dot) = (k_theta as f64, k_theta_dot as f64, k_x as f64, k_x_dot as f64);
-        Ok(Self {
-            per_theta_count: tri!(gain(-k_theta * r_theta * duty_per_n * ONE)),
-            per_theta_window_count: tri!(gain(-k_theta_dot * r_theta / window_s * duty_per_n * ONE)),
-            per_x_count: tri!(gain(-k_x * r_x * duty_per_n * ONE)),
-            per_x_window_count: tri!(gain(-k_x_dot * r_x / window_s * duty_per_n * ONE)),
-        })
-    }
-
-    /// Each gain's magnitude, the larger of `self`'s and `other`'s plus
-    /// the blend's rounding: what the overflow proof must cover when a
-    /// catch blends the two.
-    const fn bound_with(&self, other: &CountsGains) -> Self {
-        const fn wider(a: i32, b: i32) -> i32 {
-            let (a, b) = (a.unsigned_abs(), b.unsigned_abs());
-            let m = (if a > b { a } else { b }) + BLEND_ROUNDING;
-            // Saturated: a bound that large fails the proof anyway.
-            if m > i32::MAX as u32 { i32::MAX } else { m as i32 }
-        }
-        Self {
-            per_theta_count: wider(self.per_theta_count, other.per_theta_count),
-            per_theta_window_count: wider(self.per_theta_window_count, other.per_theta_window_count),
-            per_x_count: wider(self.per_x_count, other.per_x_count),
-            per_x_window_count: wider(self.per_x_window_count, other.per_x_window_count),
-        }
-    }
-
-    /// The largest |catch − own| over the four gains.
-    const fn widest_span(&self, other: &CountsGains) -> i64 {
-        let d = [
-            self.per_theta_count as i64 - other.per_theta_count as i64,
-            self.per_theta_window_count as i64 - other.per_theta_window_count as i64,
-            self.per_x_count as i64 - other.per_x_count as i64,
-            self.per_x_window_count as i64 - other.per_x_window_count as i64,
-        ];
-        let mut widest = 0;
-        let mut i = 0;
-        while i < 4 {
-            let a = if d[i] < 0 { -d[i] } else { d[i] };
-            if a > widest {
-                widest = a;
-            }
-            i += 1;
-        }
-        widest
-    }
-}
-
-/// A blended gain's distance past the wider of its two ends (the blend
-/// rounds down: `counts_catch::blend`).
-const BLEND_ROUNDING: u32 = 1;
-
-/// Why a configuration has no integer form.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum CountsFoldError {
-    /// The law needs the backward difference's whole-period window.
-    NotBackwardDifference,
-    /// The law has no Kalman filter (its model runs in f32).
-    Observer,
-    /// The integral action's or the feed-forward's constants do not fold.
-    Addition(AdditionFoldError),
-    /// The catch's K and the law's are too far apart for the blend's i32
-    /// products (`counts_catch.rs`).
-    CatchTooFar { span: i64 },
-    /// A per-count scale, the period, the cart mass, the actuator gain or
-    /// the supply is zero, negative or not finite.
-    BadScales,
-    /// The largest |sum| the kill rules allow, in 2⁻¹⁶ duty, is over i32
-    /// (`with_catch`: the proof covered the catch's K and the blend too).
-    Overflow { worst: f64, with_catch: bool },
-    /// A folded gain rounds to more than i32.
-    GainTooLarge,
-}
-
-impl core::fmt::Display for CountsFoldError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::NotBackwardDifference => write!(f, "the integer law needs `estimator = \"backward_difference\"`"),
-            Self::Observer => write!(f, "the integer law has no Kalman filter: no [balance.observer] (integral action and the dead-band feed-forward fold)"),
-            Self::Addition(AdditionFoldError::BadScales) => write!(f, "the integral's gain, limit and period and the feed-forward's offset and band must be finite, the gain and the band non-zero"),
-            Self::Addition(AdditionFoldError::TooLarge) => write!(f, "the integral's limit or the feed-forward's offset is too large for the integer law on this rig"),
-            Self::Addition(AdditionFoldError::Coarse) => write!(f, "the integral's gain or the feed-forward's slope folds to under 64 steps on this rig (over 1 % each)"),
-            Self::CatchTooFar { span } => write!(f, "[balance.catch] k is too far from the law's k for the integer law's blend: a folded gain differs by {span} units of 2^-16 duty, expected under {}", MAX_BLEND_SPAN + 1),
-            Self::BadScales => write!(f, "the rig's per-count scales, period, cart mass, actuator gain and supply must be positive and finite"),
-            Self::Overflow { worst, with_catch } => write!(
-                f,
-                "the design's gains{} are too large for the integer law on this rig: the kill rules allow sums up to {worst:.3e} × 2⁻¹⁶ duty, over i32's 2.147e9",
-                if *with_catch { " (with [balance.catch] k and the blend to the law's)" } else { "" }
-            ),
-            Self::GainTooLarge => write!(f, "a folded gain is over i32"),
-        }
-    }
-}
-
-/// Round half away from zero, in a `const fn`.
-pub(crate) const fn round_i64(v: f64) -> i64 {
-    if v < 0.0 { (v - 0.5) as i64 } else { (v + 0.5) as i64 }
-}
-
-pub(crate) const fn abs_f64(v: f64) -> f64 {
-    if v < 0.0 { -v } else { v }
-}
-
 const fn max3(a: f64, b: f64, c: f64) -> f64 {
     let ab = if a > b { a } else { b };
     if ab > c { ab } else { c }
@@ -226,11 +96,6 @@ const fn ceil_i32(v: f64) -> i32 {
     let t = v as i64;
     let c = if (t as f64) < v { t + 1 } else { t };
     if c > i32::MAX as i64 { i32::MAX } else { c as i32 }
-}
-
-const fn gain(v: f64) -> Result<i32, CountsFoldError> {
-    let r = round_i64(v);
-    if r > i32::MAX as i64 || r < -(i32::MAX as i64) { Err(CountsFoldError::GainTooLarge) } else { Ok(r as i32) }
 }
 
 

@@ -3,7 +3,16 @@
 //! The seed interrupts on every change of channel A and reads channel B for
 //! the direction: 2 counts per pulse, so 512 pulses/rev give 1024 counts/rev.
 
-use crate::config::EncoderConfig;
+/// One incremental encoder as the firmware decodes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EncoderConfig {
+    /// Counts per revolution after decoding (x2 decoding of 512 pulses: 1024).
+    pub counts_per_rev: i32,
+    /// +1 or −1: maps the decoder's count direction onto the state convention
+    /// (θ > 0 bob toward −x; x > 0 toward the motor end). Anything negative is
+    /// treated as −1, anything else as +1.
+    pub sign: i8,
+}
 
 /// One x2 quadrature step, called on every edge of channel A with the levels
 /// of A (after the edge) and B.

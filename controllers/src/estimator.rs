@@ -11,7 +11,15 @@
 //! from the synthetic test (1 Hz, 0.2 rad sinusoid) are in
 //! `tests/core_estimator.rs`.
 
-use crate::config::VelocityEstimatorKind;
+/// Which velocity estimator the controller runs for both encoders.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum VelocityEstimatorKind {
+    /// A backward difference over the last `samples` samples (2..=10; the
+    /// seed firmware's spans 10).
+    BackwardDifference { samples: u8 },
+    /// A steady-state α-β-γ tracking filter (see `estimator.rs`).
+    Tracking(TrackingGains),
+}
 
 /// The controller's estimate of the state (θ, θ̇, x, ẋ).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -11,17 +11,24 @@
 pub mod design;
 
 pub mod actuator;
+pub mod board;
 pub mod catch;
 pub mod compensation;
 pub mod config;
 pub mod controller;
 pub mod counts_additions;
 pub mod counts_catch;
+pub mod counts_gains;
 pub mod counts_law;
+pub mod derived;
 pub mod encoder;
 pub mod estimator;
 pub mod fbits;
+pub mod fixed;
 pub mod firmware;
+#[cfg(feature = "fixtures")]
+pub mod fixtures;
+pub mod gains;
 pub mod lqr;
 pub mod observer;
 pub mod progmem;
@@ -29,7 +36,8 @@ pub mod supervisor;
 pub mod swing_up;
 pub mod telemetry;
 
-pub use config::{Arithmetic, BalanceOptions, ControllerConfig, DerivedConstants, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use config::{Arithmetic, BalanceOptions, ControllerConfig, EncoderConfig, Gains, VelocityEstimatorKind};
+pub use derived::DerivedConstants;
 pub use controller::{BoardInputs, BoardOutput, Controller, StepOutput};
 pub use estimator::StateEstimate;
 pub use supervisor::{Event, KillReason, Mode};

@@ -1,6 +1,6 @@
 //! The state-feedback law F = −K·(θ, θ̇, x − x_ref, ẋ).
 
-use crate::config::Gains;
+use crate::gains::Gains;
 use crate::estimator::StateEstimate;
 use crate::fbits;
 

@@ -9,8 +9,9 @@
 //! from the caller's `now_us` with `wrapping_sub`; nothing here blocks.
 
 use crate::actuator::clamp_duty;
-use crate::config::{ControllerConfig, DerivedConstants};
-use crate::controller::BoardInputs;
+use crate::board::BoardInputs;
+use crate::config::ControllerConfig;
+use crate::derived::DerivedConstants;
 use crate::fbits;
 use crate::encoder::{counts_to_m, counts_to_m_scaled, counts_to_rad, counts_to_rad_scaled, shift_zero_half_turn, signed_counts, zero_here};
 use crate::swing_up::{in_catch, wrap_counts};

@@ -5,7 +5,7 @@ use controllers::lqr::{lqr_force_n, lqr_force_raw_n, saturate_force_n};
 use controllers::{ControllerConfig, Gains, StateEstimate};
 use proptest::prelude::*;
 
-const SEED: ControllerConfig = ControllerConfig::seed();
+const SEED: ControllerConfig = controllers::fixtures::seed_config();
 
 /// The seed formula written out in f64: V = (F/m1 − d·ẋ)/c, duty = V/24·255.
 fn hand_duty_f64(force_n: f64, x_dot_m_s: f64) -> f64 {

@@ -2,7 +2,6 @@
 //! computed after the duty is out or at the next step, with the same bits;
 //! the filter starts from the per-axis estimate; the integral and the
 //! filter stop outside Running.
-#![cfg(feature = "design")]
 
 use controllers::design::{BalanceParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_lqi, design_observer, rig_noise};
 use controllers::{BoardInputs, Controller, ControllerConfig, Mode};

@@ -2,7 +2,6 @@
 //! linearly to the law's over the ramp, the law's own after, whatever the
 //! µs clock does; the additions wait for the hand-over; bad tables are
 //! refused, naming the key; and the same on the integer law.
-#![cfg(feature = "design")]
 
 use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, GainsFile, IntegralParams, controller_config, design_lqi};
 use controllers::lqr::lqr_force_n;

@@ -3,7 +3,6 @@
 //! stays within one duty count of the same design in f32, reports the
 //! backward difference's velocities, and the design tools refuse what the
 //! law cannot hold, naming the key.
-#![cfg(feature = "design")]
 
 use controllers::counts_law::{CountsLaw, CountsWindow};
 use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};

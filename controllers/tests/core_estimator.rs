@@ -16,7 +16,7 @@ use controllers::encoder::counts_to_rad;
 use controllers::estimator::{
     BackwardDifference, TrackingFilter, TrackingGains, VelocityEstimator, TRACKING_SEED_BANDWIDTH_RAD_S,
 };
-use controllers::{ControllerConfig, EncoderConfig};
+use controllers::EncoderConfig;
 use std::f64::consts::TAU;
 
 const PERIOD_US: u32 = 2000;
@@ -87,11 +87,11 @@ fn run(estimator: &mut VelocityEstimator, t0_us: u32) -> (Figures, Vec<f32>) {
 }
 
 fn seed_estimator() -> VelocityEstimator {
-    VelocityEstimator::new(ControllerConfig::seed().velocity_estimator)
+    VelocityEstimator::new(controllers::fixtures::seed_config().velocity_estimator)
 }
 
 fn tracking_estimator() -> VelocityEstimator {
-    VelocityEstimator::new(ControllerConfig::seed_with_tracking().velocity_estimator)
+    VelocityEstimator::new(controllers::fixtures::seed_config_with_tracking().velocity_estimator)
 }
 
 #[test]

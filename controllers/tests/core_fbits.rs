@@ -4,7 +4,6 @@
 use controllers::actuator::{effective_duty_cap, force_to_duty, ActuatorScales};
 use controllers::fbits::{abs_bits, abs_le, is_finite, is_nan, is_negative};
 use controllers::lqr::saturate_force_n;
-use controllers::ControllerConfig;
 use proptest::prelude::*;
 
 const SPECIALS: [f32; 14] = [
@@ -86,7 +85,7 @@ proptest! {
 
     #[test]
     fn duty_clamp_matches_the_float_clamp(force in values(), x_dot in values()) {
-        let config = ControllerConfig::seed();
+        let config = controllers::fixtures::seed_config();
         let scales = ActuatorScales::new(&config);
         let duty = force * scales.duty_per_n - x_dot * scales.duty_per_m_s;
         let cap = effective_duty_cap(&config) as f32;

@@ -7,7 +7,7 @@ use controllers::supervisor::{running_kill_check, Supervisor};
 use controllers::{BoardInputs, Controller, ControllerConfig, Event, KillReason, Mode, StepOutput};
 use proptest::prelude::*;
 
-const SEED: ControllerConfig = ControllerConfig::seed();
+const SEED: ControllerConfig = controllers::fixtures::seed_config();
 const PERIOD_US: u32 = 2000;
 
 fn inputs(cart_counts: i32, pendulum_counts: i32, limit_switch_pressed: bool) -> BoardInputs {
@@ -299,7 +299,7 @@ proptest! {
         sequence in proptest::collection::vec(any_inputs(), 1..300),
         tracking in any::<bool>(),
     ) {
-        let config = if tracking { ControllerConfig::seed_with_tracking() } else { SEED };
+        let config = if tracking { controllers::fixtures::seed_config_with_tracking() } else { SEED };
         let mut c = Controller::new_running(config, 0, 0);
         let out = c.step(inputs(first.0, first.1, first.2), 0);
         let Mode::Killed(reason) = out.mode else { panic!("not killed: {out:?}") };
@@ -320,7 +320,7 @@ proptest! {
         sequence in proptest::collection::vec(any_inputs(), 1..400),
         tracking in any::<bool>(),
     ) {
-        let config = if tracking { ControllerConfig::seed_with_tracking() } else { SEED };
+        let config = if tracking { controllers::fixtures::seed_config_with_tracking() } else { SEED };
         let mut c = Controller::new(config);
         let mut now = 0u32;
         let mut killed: Option<KillReason> = None;

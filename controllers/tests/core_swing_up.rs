@@ -31,7 +31,7 @@ fn swing_up() -> SwingUpConfig {
 }
 
 fn config() -> ControllerConfig {
-    let mut c = ControllerConfig::seed();
+    let mut c = controllers::fixtures::seed_config();
     c.swing_up = Some(swing_up());
     c
 }
@@ -83,7 +83,7 @@ fn after_the_jog_the_supervisor_swings_up_with_theta_from_upright() {
     // The law gets this very sample's angle on the step it starts.
     assert!((out.swing_theta_rad.abs() - core::f32::consts::PI).abs() < 1e-6, "{out:?}");
     // Without a swing-up the same sequence waits for a hand.
-    let plain = ControllerConfig::seed();
+    let plain = controllers::fixtures::seed_config();
     let mut s = Supervisor::new();
     let mut now = 0u32;
     for (cart, sw) in [(0, true), (0, false), (-8000, false)] {
@@ -194,7 +194,7 @@ proptest! {
             if out.mode == Mode::SwingingUp {
                 prop_assert!(out.duty.abs() <= 80);
             }
-            prop_assert!(out.duty.abs() <= ControllerConfig::seed().duty_cap);
+            prop_assert!(out.duty.abs() <= controllers::fixtures::seed_config().duty_cap);
             if let Some(k) = killed {
                 prop_assert_eq!(out.mode, k);
                 prop_assert_eq!(out.duty, 0);

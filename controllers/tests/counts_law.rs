@@ -15,7 +15,7 @@ use proptest::prelude::*;
 const QUIET_K: [f32; 4] = [45.89559, 9.523149, -29.94752, -16.713711];
 
 fn config(k: [f32; 4], x_ref_m: f32) -> ControllerConfig {
-    let mut c = ControllerConfig::seed();
+    let mut c = controllers::fixtures::seed_config();
     c.gains = Gains { k, x_ref_m };
     c
 }
@@ -166,7 +166,7 @@ fn the_integer_law_gives_the_float_laws_duty_within_one_count() {
     // The tuned design and the builder's own, homed (offset +half-travel)
     // and as `Controller::new_running` starts (offset 0), a set-point off
     // the centre too.
-    for (k, x_ref, offset) in [(QUIET_K, 0.0, 0.4625), (QUIET_K, 0.0, 0.0), (QUIET_K, 0.05, 0.4625), (ControllerConfig::seed().gains.k, 0.0, 0.4625)] {
+    for (k, x_ref, offset) in [(QUIET_K, 0.0, 0.4625), (QUIET_K, 0.0, 0.0), (QUIET_K, 0.05, 0.4625), (controllers::fixtures::seed_config().gains.k, 0.0, 0.4625)] {
         let config = config(k, x_ref);
         for (name, kind) in [("balancing", BALANCING), ("wide", WIDE)] {
             let (mut steps, mut differ, mut worst, mut unsaturated) = (0, 0, 0, 0);
@@ -213,7 +213,7 @@ fn the_sums_fit_at_every_corner_of_the_proven_bounds() {
     // In a release build an overflow wraps instead of panicking: the wide
     // reference is what catches it. With the full window the step is
     // exact; after a refill (k < n) n/k is rounded to 2⁻¹², within a count.
-    for k in [QUIET_K, ControllerConfig::seed().gains.k] {
+    for k in [QUIET_K, controllers::fixtures::seed_config().gains.k] {
         let law = CountsLaw::fold(&config(k, 0.0)).unwrap();
         let bias = law.cart_bias(&config(k, 0.0), 0.4625);
         for intervals in 1..=law.window_intervals {

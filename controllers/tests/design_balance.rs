@@ -1,7 +1,6 @@
 //! The balancing additions' design: the Kalman filter against an
 //! independent Riccati recursion, LQI's closed loop, and the gains file's
 //! `[observer]`, `[integral]` and `[dead_band]` tables.
-#![cfg(feature = "design")]
 
 use controllers::design::{
     BalanceParams, DeadBandParams, EstimatorChoice, GainsFile, IntegralParams, NoiseSpec, controller_config, design_lqi, design_observer,

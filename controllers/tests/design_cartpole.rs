@@ -1,5 +1,4 @@
 //! Acceptance: the seed rig's LQR gains (continuous, sampled-data, plain DARE).
-#![cfg(feature = "design")]
 
 use controllers::design::{
     Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr, zoh,

@@ -1,6 +1,5 @@
 //! Bad inputs are refused with the right error variant and a message that
 //! says what was wrong.
-#![cfg(feature = "design")]
 
 use controllers::design::{
     DesignError, Method, continuous_lqr, dare_lqr, design, discrete_lqr, sampled_data_lqr, zoh,

@@ -1,5 +1,4 @@
 //! The gains file: round trip, and errors that name the file, line and column.
-#![cfg(feature = "design")]
 
 use controllers::design::{GainsFile, GainsFileError, Method, RigStamp, sampled_data_lqr};
 use nalgebra::DMatrix;

@@ -1,7 +1,6 @@
 //! Cross-checks of the Riccati solvers and the Van Loan discretisation against
 //! independent references: scalar closed forms, the Riccati difference
 //! recursion, and numerical quadrature of the sampled cost.
-#![cfg(feature = "design")]
 
 use controllers::design::{
     care_residual, continuous_lqr, dare_residual, discrete_lqr, sampled_cost, sampled_data_lqr, zoh,

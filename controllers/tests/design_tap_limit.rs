@@ -12,7 +12,6 @@
 //! the x budget is then the least any controller, linear or not, can reach.
 //! The real loop (2 ms samples, 0.9 ms latency, a 9 ms velocity window,
 //! counts, a duty cap, friction) can only do worse.
-#![cfg(feature = "design")]
 
 use controllers::design::{EstimatorChoice, continuous_lqr, controller_config};
 use controllers::design::lqr::upright_ab;

@@ -2,7 +2,7 @@
 //! first decisions on counts from the twin's sensors.
 
 use controllers::estimator::TrackingGains;
-use controllers::{ControllerConfig, Mode, VelocityEstimatorKind};
+use controllers::{Mode, VelocityEstimatorKind};
 use model::{Rig, State};
 use controllers::design::{EstimatorChoice, controller_config};
 use twin::board::{Board, BoardOutput, SilBoard, TickSchedule, World};
@@ -20,7 +20,7 @@ fn rel(a: f32, b: f32) -> f32 {
 fn the_seed_rig_gives_the_seed_controller_config() {
     let rig = Rig::seed();
     let got = controller_config(&rig, SEED_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let want = ControllerConfig::seed();
+    let want = controllers::fixtures::seed_config();
 
     // Identical, field by field.
     assert_eq!(got.cart_encoder, want.cart_encoder);
@@ -82,7 +82,7 @@ fn estimator_choices_and_errors() {
         other => panic!("{other:?}"),
     }
     let explicit = controller_config(&rig, SEED_K, 0.002, EstimatorChoice::Tracking(TrackingGains::SEED_2MS)).unwrap();
-    assert_eq!(explicit.velocity_estimator, ControllerConfig::seed_with_tracking().velocity_estimator);
+    assert_eq!(explicit.velocity_estimator, controllers::fixtures::seed_config_with_tracking().velocity_estimator);
     assert_eq!(controller_config(&rig, SEED_K, 0.004, EstimatorChoice::BackwardDifference).unwrap().control_period_s, 0.004);
 
     let e = controller_config(&rig, [f64::NAN, 0.0, 0.0, 0.0], 0.002, EstimatorChoice::BackwardDifference).unwrap_err().to_string();

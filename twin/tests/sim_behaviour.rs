@@ -226,7 +226,7 @@ fn first_tick(theta: f64) -> (SimSetup, Sample, f32, i16) {
 #[test]
 fn duty_truncation_makes_a_dead_band_around_upright() {
     // The band's edge: |duty| reaches 1 when K_θ·θ = m1·c·V_supply/PWM_max.
-    let cfg = controllers::ControllerConfig::seed();
+    let cfg = controllers::fixtures::seed_config();
     let k_theta = Rig::seed().default_gains.map(|(_, t)| controllers::design::GainsFile::from_toml_str(&t, "g").unwrap().k[0]).unwrap();
     let edge = cfg.cart_mass_kg as f64 * cfg.actuator_c_m_s2_per_v as f64 * cfg.supply_v as f64 / cfg.pwm_max as f64 / k_theta;
     assert!(0.003 < edge && edge < 0.01, "edge {edge} rad");

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::compensation::{ParamProblem, need};
+use super::param::{ParamProblem, need};
 use crate::catch::CatchGains;
 
 /// The longest hold a file may ask for, s: a catch is the first moments of

@@ -16,6 +16,8 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::catch::CatchParams;
+pub use super::param::ParamProblem;
+use super::param::need;
 use super::error::DesignError;
 use super::lqr::{Method, design, upright_ab};
 use super::observer::{ObserverParams, observer_gains};
@@ -123,21 +125,6 @@ impl BalanceParams {
             }
         };
         Ok(())
-    }
-}
-
-/// A problem with one of these tables: the key and what is wrong.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ParamProblem {
-    pub key: &'static str,
-    pub message: String,
-}
-
-pub(super) fn need(key: &'static str, v: f64, zero_ok: bool) -> Result<(), ParamProblem> {
-    if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
-        Ok(())
-    } else {
-        Err(ParamProblem { key, message: format!("{v}: expected a finite number {}", if zero_ok { "≥ 0" } else { "> 0" }) })
     }
 }
 

@@ -2,7 +2,7 @@
 
 use core::fmt;
 
-use super::lqr::Method;
+use super::method::Method;
 
 /// Everything that can make a gain design refuse its inputs or fail.
 ///

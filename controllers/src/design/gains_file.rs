@@ -56,7 +56,7 @@ use core::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use super::lqr::Method;
+use super::method::Method;
 use super::compensation::BalanceParams;
 use super::swing_up::SwingUpParams;
 

@@ -10,6 +10,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::ControllerConfig;
 use crate::swing_up::SwingUpConfig;
+/// A parameter that cannot be used, and why: `key` is the name in
+/// `[swing_up]`.
+pub use super::param::ParamProblem;
 
 /// `[swing_up]` in a gains file. Units in the names; energies in units of
 /// m·g·l above hanging at rest (upright at rest is 2).
@@ -38,14 +41,6 @@ pub struct SwingUpParams {
     pub catch_grace_s: f64,
     /// The largest |duty| the swing-up commands, PWM counts.
     pub max_duty: f64,
-}
-
-/// A parameter that cannot be used, and why: `key` is the name in
-/// `[swing_up]`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ParamProblem {
-    pub key: &'static str,
-    pub message: String,
 }
 
 impl SwingUpParams {
