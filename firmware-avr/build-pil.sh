@@ -1,74 +1,60 @@
 #!/usr/bin/env bash
-# The firmware variants the processor-in-the-loop runs use (docs/pil.md),
-# copied to firmware-avr/target/pil/ (built in the one target folder every
-# firmware build shares, so core is built once):
-#   startup.elf     the firmware as flashed (starts in Homing)
-#   balance.elf     `start-running`: starts in Running, for balance scenarios
-#   wrong-sign.elf  `start-running` with K negated: the PIL suite must catch it
-#   swingup.elf     `swing-up`: as flashed, with the seed's swing-up
-#                   (model/rigs/seed/gains-swingup.toml) instead of a hand
-#   swingup-flipped.elf, swingup-low.elf  the same with the energy gain's
-#                   sign flipped / the energy target 30 % low: the PIL suite
-#                   must catch both
-#   quiet.elf       `start-running` with the tuned gains
-#                   (model/rigs/seed/gains-quiet.toml, `twin tune`)
-#   quiet-integer.elf  the same K on the integer law
-#                   (gains-quiet-integer.toml: [balance] arithmetic = "integer")
-#   quiet-1khz.elf  the same for the 1 kHz loop (gains-quiet-1khz.toml,
-#                   `twin tune --period 0.001`: the loop runs at 1 ms)
-#   quiet-lqi.elf   `start-running` with the integral action and the
-#                   dead-band feed-forward (gains-quiet-lqi.toml)
-#   quiet-lqi-integer.elf  the same design on the integer law
-#                   (gains-quiet-lqi-integer.toml)
-#   startup-observer.elf  as flashed, balancing with the Kalman filter,
-#                   the integral and the dead band (gains-quiet-observer.toml):
-#                   the filter starts at the catch, as on the rig
-#   startup-quiet.elf  as flashed, with the integral and the dead band,
-#                   caught with the builder's gains and handed over
-#                   (gains-quiet-lqi-catch.toml, [balance.catch])
-#   startup-quiet-integer.elf  the same design and catch on the integer law
-#                   (gains-quiet-lqi-catch-integer.toml)
-# Same toolchain as build.sh (Debian's cargo, -Zbuild-std).
+# Builds every firmware variant of firmware-avr/variants.toml (the one table
+# of builds: design, start mode, arithmetic, must-fail mutation) into
+# firmware-avr/target/pil/<name>.elf for the processor-in-the-loop runs
+# (docs/pil.md). All are built in the one target folder every firmware build
+# shares, so core is built once. Same toolchain as build.sh (Debian's cargo,
+# -Zbuild-std).
+#
+#   firmware-avr/build-pil.sh            # every row
+#   firmware-avr/build-pil.sh NAME...    # those rows only
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 cd "$here"
 cargo_bin=${CARGO_AVR:-/usr/bin/cargo}
+rig_dir="$here/../model/rigs/seed"
 out="$here/target/pil"
 mkdir -p "$out"
-build() { # name features [env...]
-  local name=$1 features=$2; shift 2
+
+# The table's rows as name|gains|start|arithmetic|mutation (its keys are one
+# per line, `key = "value"`; anything else in a row is for the tests).
+rows() {
+  awk '
+    function flush() { if (name != "") print name "|" gains "|" start "|" arith "|" mut }
+    /^\[\[variant\]\]/ { flush(); name = ""; gains = ""; start = "homing"; arith = "float"; mut = ""; next }
+    /^[a-z_]+ = "/ {
+      key = $1; val = $0; sub(/^[a-z_]+ = "/, "", val); sub(/".*$/, "", val)
+      if (key == "name") name = val; else if (key == "gains") gains = val
+      else if (key == "start") start = val; else if (key == "arithmetic") arith = val
+      else if (key == "mutation") mut = val
+    }
+    END { flush() }' "$here/variants.toml"
+}
+
+build() { # name gains start arithmetic mutation
+  local name=$1 gains=$2 start=$3 arith=$4 mutation=$5 features
+  case "$start" in
+    homing) features="" ;;
+    running) features="start-running" ;;
+    swing-up) features="swing-up" ;;
+    *) echo "build-pil: variants.toml, $name: start = \"$start\": expected homing, running or swing-up" >&2; exit 2 ;;
+  esac
+  [ -f "$rig_dir/$gains" ] || { echo "build-pil: variants.toml, $name: gains = \"$gains\": no such file in $rig_dir" >&2; exit 2; }
   local elf="$here/target/avr-none/release/firmware-avr.elf"
   rm -f "$elf"
-  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "$@" "$cargo_bin" build --release ${features:+--features "$features"} 2>&1 | grep -v '^\s*Compiling' || true
+  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO \
+    FIRMWARE_GAINS="$rig_dir/$gains" FIRMWARE_ARITHMETIC="$arith" ${mutation:+FIRMWARE_MUTATION="$mutation"} \
+    "$cargo_bin" build --release ${features:+--features "$features"} 2>&1 | grep -v '^\s*Compiling' || true
   [ -f "$elf" ] || { echo "build-pil: $name: $elf was not produced" >&2; exit 1; }
   cp "$elf" "$out/$name.elf"
-  echo "build-pil: $out/$name.elf"
+  echo "build-pil: $out/$name.elf ($gains, $start, $arith${mutation:+, mutation $mutation})"
 }
-build startup ""
-build balance start-running
-build quiet start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet.toml"
-build quiet-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-integer.toml"
-build quiet-1khz start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-1khz.toml"
-build quiet-lqi start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi.toml"
-build quiet-lqi-integer start-running FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-integer.toml"
-build startup-observer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-observer.toml"
-build startup-quiet "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch.toml"
-build startup-quiet-integer "" FIRMWARE_GAINS="$here/../model/rigs/seed/gains-quiet-lqi-catch-integer.toml"
-# K with every sign flipped, stamped for the same rig.
-neg="$out/wrong-sign-gains.toml"
-awk '/^k = \[/ { line = $0; sub(/^k = \[/, "", line); sub(/\].*$/, "", line); n = split(line, v, ", ");
-       s = "k = ["; for (i = 1; i <= n; i++) { s = s (i > 1 ? ", " : "") (-v[i]) } print s "]"; next } { print }' \
-  "$here/../model/rigs/seed/gains.toml" > "$neg"
-grep -q '^k = \[-9' "$neg" || { echo "build-pil: could not negate K in $neg" >&2; exit 1; }
-build wrong-sign start-running FIRMWARE_GAINS="$neg"
-# The swing-up firmware, and two wrong ones made from its gains file.
-swing="$here/../model/rigs/seed/gains-swingup.toml"
-build swingup swing-up FIRMWARE_GAINS="$swing"
-flipped="$out/swingup-flipped-gains.toml"
-awk '/^energy_gain_m_s = / { print "energy_gain_m_s = " (-$3); next } { print }' "$swing" > "$flipped"
-grep -q '^energy_gain_m_s = -' "$flipped" || { echo "build-pil: could not flip the energy gain in $flipped" >&2; exit 1; }
-build swingup-flipped swing-up FIRMWARE_GAINS="$flipped"
-low="$out/swingup-low-gains.toml"
-awk '/^energy_target = / { print "energy_target = " (0.7 * $3); next } { print }' "$swing" > "$low"
-grep -q '^energy_target = 1.4' "$low" || { echo "build-pil: could not lower the energy target in $low" >&2; exit 1; }
-build swingup-low swing-up FIRMWARE_GAINS="$low"
+
+wanted=("$@")
+found=0
+while IFS='|' read -r name gains start arith mutation; do
+  if [ ${#wanted[@]} -gt 0 ] && [[ ! " ${wanted[*]} " == *" $name "* ]]; then continue; fi
+  build "$name" "$gains" "$start" "$arith" "$mutation"
+  found=$((found + 1))
+done < <(rows)
+[ "$found" -gt 0 ] || { echo "build-pil: no variant built (names: ${wanted[*]:-all})" >&2; exit 2; }

@@ -12,8 +12,13 @@
 //! - `FIRMWARE_GAINS`: a gains file instead of the one rig.toml names;
 //! - `FIRMWARE_ALLOW_GAINS_MISMATCH=1`: accept gains whose rig stamp differs
 //!   from the rig (a warning instead of an error);
+//! - `FIRMWARE_ARITHMETIC`: `float` (default) or `integer`, the balancing
+//!   law's numbers (a realisation: the gains file never says it);
+//! - `FIRMWARE_MUTATION`: a must-fail build's fault (`negate-k`,
+//!   `flip-energy-gain`, `low-energy-target`:
+//!   `controllers::design::realisation::Mutation`);
 //! - `FIRMWARE_LATENCY_US`: the sample-to-PWM latency in whole µs instead of
-//!   max(rig.toml's control.latency_s, 400 µs);
+//!   `controllers::design::sample_lead_s`'s rule;
 //! - `FIRMWARE_SIM_CYCLES`: control cycles before a `sim` build halts
 //!   (default 1500 = 3 s at 2 ms).
 //!
@@ -24,18 +29,11 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use controllers::design::{EstimatorChoice, GainsChoice, config_rust_expr, controller_config, resolve_gains, swing_up_config};
-use controllers::firmware::GainsHash;
+use controllers::Arithmetic;
+use controllers::design::realisation::{Mutation, parse_arithmetic};
+use controllers::design::{FirmwareTiming, GainsChoice, Realisation, config_rust_expr, resolve_gains, resolve_realisation};
+use controllers::firmware::StartMode;
 use model::Rig;
-
-/// The Uno's crystal (the firmware contract's).
-const F_CPU_HZ: f64 = controllers::firmware::F_CPU_HZ as f64;
-/// Least time from the input sample to the period boundary: the control step
-/// must finish inside it. Measured in simavr (docs/firmware.md), the step
-/// in Running takes at most ≈4 800 cycles = 0.30 ms; 400 µs = 6 400 cycles
-/// leaves room for encoder interrupts. The seed rig's 500 µs is above it, so
-/// its latency is used as it is.
-const STEP_ROOM_US: f64 = 400.0;
 
 fn fail(message: String) -> ! {
     // A build script's panic prints the message with the build output.
@@ -54,7 +52,7 @@ fn header_safe(key: &str, value: &str) {
 
 fn main() {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
-    for var in ["FIRMWARE_RIG_DIR", "FIRMWARE_GAINS", "FIRMWARE_LATENCY_US", "FIRMWARE_ALLOW_GAINS_MISMATCH", "FIRMWARE_SIM_CYCLES"] {
+    for var in ["FIRMWARE_RIG_DIR", "FIRMWARE_GAINS", "FIRMWARE_ARITHMETIC", "FIRMWARE_MUTATION", "FIRMWARE_LATENCY_US", "FIRMWARE_ALLOW_GAINS_MISMATCH", "FIRMWARE_SIM_CYCLES"] {
         println!("cargo:rerun-if-env-changed={var}");
     }
     let rig_dir = match std::env::var_os("FIRMWARE_RIG_DIR") {
@@ -84,77 +82,43 @@ fn main() {
             fail(format!("{e}; redesign the gains (twin lqr --out) or set FIRMWARE_ALLOW_GAINS_MISMATCH=1"));
         }
     }
+    // A must-fail build's fault, put into the design here (never into a file).
+    let mut gains = gains;
+    if let Ok(name) = std::env::var("FIRMWARE_MUTATION") {
+        let mutation = Mutation::parse(&name).unwrap_or_else(|e| fail(format!("FIRMWARE_MUTATION = {e}")));
+        mutation.apply(&mut gains).unwrap_or_else(|e| fail(e));
+        println!("cargo:warning=FIRMWARE_MUTATION={name}: a must-fail build, never to be flashed");
+    }
     let gains_path = gains.source.clone();
 
-    // The loop runs at the period the gains were designed for (a 1 kHz
-    // design flashes a 1 kHz loop); a continuous-time gain at the rig's.
-    let rig_period_s = hardware.control.period_s.value;
-    let period_s = match gains.period_s {
-        Some(p) => {
-            if (p - rig_period_s).abs() > 1e-12 {
-                println!("cargo:warning={gains_path}: designed for a {p} s period: the loop runs at it, not at rig.toml's {rig_period_s} s");
-            }
-            p
-        }
-        None => {
-            println!("cargo:warning={gains_path}: a continuous-time gain, flashed for the {rig_period_s} s loop");
-            rig_period_s
-        }
+    // Rig + design + realisation, resolved by the one function the twin's
+    // SIL, PIL and campaigns call (controllers::design::realisation): the
+    // loop period, the sample lead and the constants come from there alone.
+    let arithmetic = match std::env::var("FIRMWARE_ARITHMETIC") {
+        Ok(v) => parse_arithmetic(&v).unwrap_or_else(|e| fail(format!("FIRMWARE_ARITHMETIC = {e}"))),
+        Err(_) => Arithmetic::Float,
     };
-
-    let mut config = controller_config(&rig, gains.k, period_s, EstimatorChoice::BackwardDifference)
-        .unwrap_or_else(|e| fail(format!("{}: {e}", rig_dir.display())));
-    gains.balance.apply(&rig, period_s, &mut config).unwrap_or_else(|e| fail(format!("{gains_path}: {e}")));
-    if std::env::var_os("CARGO_FEATURE_SWING_UP").is_some() {
-        let params = gains.swing_up.unwrap_or_else(|| fail(format!(
-            "{gains_path}: the swing-up feature needs a gains file with a [swing_up] table (twin swingup --out FILE); set FIRMWARE_GAINS")));
-        config.swing_up = Some(swing_up_config(&rig, &params, &config).unwrap_or_else(|p| fail(format!(
-            "{gains_path}: invalid `swing_up.{}` for rig '{}': {}", p.key, rig.id, p.message))));
-    }
-
-    // Timer1 runs at the CPU clock; one PWM period is one control period, so
-    // it must be a whole number of cycles that fits the 16-bit counter.
-    let period_cycles = period_s * F_CPU_HZ;
-    if period_cycles.fract() != 0.0 || !(1024.0..=65536.0).contains(&period_cycles) {
-        fail(format!("control.period_s = {period_s} s is {period_cycles} cycles at 16 MHz: expected a whole number in 1024..=65536 (Timer1, prescaler 1)"));
-    }
-    let period_cycles = period_cycles as u32;
-    if period_cycles % 16 != 0 {
-        fail(format!("control.period_s = {period_s} s: expected a whole number of microseconds"));
-    }
-    // The inputs are sampled `lead` before the period boundary at which the
-    // hardware loads the new duty, so the sample-to-motor latency is fixed.
-    // It is the rig's control.latency_s, unless the control step needs more
-    // room than that: the measured Running step (docs/firmware.md) is at most
-    // ≈4 800 cycles ≈ 0.30 ms, so the lead is at least STEP_ROOM_US. The
-    // telemetry encoding runs after the duty is written and does not count.
-    // A step that overran the lead would apply its duty one period late.
-    let rig_latency_us = (hardware.control.latency_s.value * 1e6).round();
-    // The swing-up's step is longer: it needs a longer lead (the contract's
-    // SWING_UP_LEAD_US, which the twin applies to swing-up runs too).
-    let step_room_us = if config.swing_up.is_some() { STEP_ROOM_US.max(f64::from(controllers::firmware::SWING_UP_LEAD_US)) } else { STEP_ROOM_US };
-    // A balancing filter was designed for its latency: sample that early
-    // (at least OBSERVER_LEAD_US, which `twin lqr --observer` designs for).
-    let step_room_us = match &gains.balance.observer {
-        Some(o) => step_room_us.max((o.latency_s * 1e6).round()),
-        None => step_room_us,
+    let start = if std::env::var_os("CARGO_FEATURE_SWING_UP").is_some() {
+        StartMode::SwingUp
+    } else if std::env::var_os("CARGO_FEATURE_START_RUNNING").is_some() {
+        StartMode::Running
+    } else {
+        StartMode::Homing
     };
-    let lead_us = match std::env::var("FIRMWARE_LATENCY_US") {
-        Ok(v) => v.parse::<f64>().ok().filter(|x| x.fract() == 0.0)
-            .unwrap_or_else(|| fail(format!("FIRMWARE_LATENCY_US = {v:?}: expected whole microseconds"))),
-        Err(_) => {
-            if rig_latency_us < step_room_us {
-                println!("cargo:warning=rig.toml control.latency_s = {} s is shorter than the control step needs; the firmware samples {step_room_us} µs before the duty takes effect (header latency_us); model that latency in the twin", hardware.control.latency_s.value);
-            }
-            rig_latency_us.max(step_room_us)
-        }
-    };
-    let lead_cycles = lead_us * 16.0;
-    if !(lead_us >= 128.0 && lead_cycles < period_cycles as f64) {
-        fail(format!("sample-to-PWM latency {lead_us} µs: expected at least 128 µs (room for the control step) and less than the period"));
+    let lead_us = std::env::var("FIRMWARE_LATENCY_US").ok().map(|v| {
+        v.parse::<u32>().unwrap_or_else(|_| fail(format!("FIRMWARE_LATENCY_US = {v:?}: expected whole microseconds")))
+    });
+    let realisation = Realisation { arithmetic, start, lead_us };
+    let resolved = resolve_realisation(&rig, &gains, &realisation).unwrap_or_else(|e| fail(e));
+    for note in &resolved.notes {
+        println!("cargo:warning={note}");
     }
-    let sample_compare = period_cycles - lead_cycles as u32;
-    let latency_us = lead_us as u32;
+    let config = resolved.config;
+    // The latency is in whole µs on the AVR (the resolution's is exact).
+    let lead_us = (resolved.latency_s * 1e6).round() as u32;
+    let timing = FirmwareTiming::new(resolved.period_s, lead_us).unwrap_or_else(|e| fail(e));
+    let (period_cycles, sample_compare, latency_us) = (timing.period_cycles, timing.sample_compare, timing.lead_us);
+    let lead_cycles = period_cycles - u32::from(sample_compare);
 
     let sim_cycles: u32 = match std::env::var("FIRMWARE_SIM_CYCLES") {
         Ok(v) => v.parse().unwrap_or_else(|_| fail(format!("FIRMWARE_SIM_CYCLES = {v:?}: expected a whole number"))),
@@ -164,7 +128,7 @@ fn main() {
     header_safe("rig id", &rig.id);
     let fingerprint = rig.fingerprint();
     header_safe("rig fingerprint", &fingerprint);
-    let hash = GainsHash::of_config(&config);
+    let hash = resolved.gains_hash;
 
     let mut out = String::new();
     let w = &mut out;
@@ -179,7 +143,7 @@ fn main() {
     writeln!(w, "pub const GAINS_HASH: ::controllers::firmware::GainsHash = ::controllers::firmware::GainsHash(0x{hash});").unwrap();
     writeln!(w, "/// The control period = the PWM period, in CPU cycles and µs.").unwrap();
     writeln!(w, "pub const PERIOD_CYCLES: u32 = {period_cycles};").unwrap();
-    writeln!(w, "pub const PERIOD_US: u32 = {};", period_cycles / 16).unwrap();
+    writeln!(w, "pub const PERIOD_US: u32 = {};", timing.period_us).unwrap();
     writeln!(w, "/// Timer1 count at which the inputs are sampled, {lead_cycles} cycles before the duty takes effect.").unwrap();
     writeln!(w, "pub const SAMPLE_COMPARE: u16 = {sample_compare};").unwrap();
     writeln!(w, "/// Sample-to-PWM latency, µs (the header's latency_us).").unwrap();

@@ -3,7 +3,7 @@
 //! µs clock does; the additions wait for the hand-over; bad tables are
 //! refused, naming the key; and the same on the integer law.
 
-use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, GainsFile, IntegralParams, controller_config, design_lqi};
+use controllers::design::{BalanceParams, apply_arithmetic, CatchParams, DeadBandParams, EstimatorChoice, GainsFile, IntegralParams, controller_config, design_lqi};
 use controllers::lqr::lqr_force_n;
 use controllers::{BoardInputs, Controller, ControllerConfig, Gains};
 use model::Rig;
@@ -161,18 +161,21 @@ fn a_gains_file_reads_its_catch_table_and_refuses_an_unknown_key_with_its_place(
 // integral waits for the hand-over; a catch the integers cannot hold is
 // refused, naming the table.
 
-fn integer(params: BalanceParams) -> BalanceParams {
-    BalanceParams { arithmetic: ArithmeticParam::Integer, ..params }
+/// `params`' design on `k`, realised on the integer law.
+fn integer_config(k: [f64; 4], params: &BalanceParams) -> ControllerConfig {
+    let mut c = config(k, params);
+    apply_arithmetic(controllers::Arithmetic::Integer, &mut c).unwrap();
+    c
 }
 
 #[test]
 fn the_integer_catch_holds_ramps_and_hands_over_as_the_float_catch_does() {
     let with = BalanceParams { catch: Some(catch(1.0, 2.0)), ..Default::default() };
-    let mut n = Controller::new_running(config(QUIET_K, &integer(with.clone())), 0, 0);
+    let mut n = Controller::new_running(integer_config(QUIET_K, &with), 0, 0);
     let mut f = Controller::new_running(config(QUIET_K, &with), 0, 0);
     // The integer laws of each K alone.
-    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
-    let mut quiet = Controller::new_running(config(QUIET_K, &integer(BalanceParams::default())), 0, 0);
+    let mut gentle = Controller::new_running(integer_config(BUILDER_K, &BalanceParams::default()), 0, 0);
+    let mut quiet = Controller::new_running(integer_config(QUIET_K, &BalanceParams::default()), 0, 0);
     let (mut held, mut ramped, mut after, mut differing, mut moved) = (0, 0, 0, 0, 0);
     for i in 0..3000u32 {
         let now = 5_000 + i * PERIOD_US;
@@ -203,10 +206,10 @@ fn the_integer_catch_holds_ramps_and_hands_over_as_the_float_catch_does() {
 
 #[test]
 fn without_a_ramp_the_law_takes_over_straight_after_the_hold() {
-    let with = integer(BalanceParams { catch: Some(catch(0.5, 0.0)), ..Default::default() });
-    let mut n = Controller::new_running(config(QUIET_K, &with), 0, 0);
-    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
-    let mut quiet = Controller::new_running(config(QUIET_K, &integer(BalanceParams::default())), 0, 0);
+    let with = BalanceParams { catch: Some(catch(0.5, 0.0)), ..Default::default() };
+    let mut n = Controller::new_running(integer_config(QUIET_K, &with), 0, 0);
+    let mut gentle = Controller::new_running(integer_config(BUILDER_K, &BalanceParams::default()), 0, 0);
+    let mut quiet = Controller::new_running(integer_config(QUIET_K, &BalanceParams::default()), 0, 0);
     for i in 0..600u32 {
         let now = i * PERIOD_US;
         let (a, g, q) = (n.step(inputs(i), now), gentle.step(inputs(i), now), quiet.step(inputs(i), now));
@@ -226,9 +229,9 @@ fn the_integer_integral_and_feed_forward_wait_for_the_hand_over() {
         catch: Some(catch(1.0, 2.0)),
         ..Default::default()
     };
-    let mut n = Controller::new_running(config(k, &integer(params.clone())), 0, 0);
+    let mut n = Controller::new_running(integer_config(k, &params), 0, 0);
     let mut f = Controller::new_running(config(k, &params), 0, 0);
-    let mut gentle = Controller::new_running(config(BUILDER_K, &integer(BalanceParams::default())), 0, 0);
+    let mut gentle = Controller::new_running(integer_config(BUILDER_K, &BalanceParams::default()), 0, 0);
     let mut differing = 0;
     for i in 0..4000u32 {
         let now = 5_000 + i * PERIOD_US;
@@ -257,12 +260,11 @@ fn the_integer_integral_and_feed_forward_wait_for_the_hand_over() {
 fn a_catch_the_integers_cannot_hold_is_refused_naming_the_table() {
     // K fifty times the builder's: the quiet law alone folds (above), the
     // blend from this catch would overflow an i32 within the kill rules.
-    let far = integer(BalanceParams { catch: Some(CatchParams { k: BUILDER_K.map(|v| v * 50.0), hold_s: 1.0, ramp_s: 2.0, from: None }), ..Default::default() });
+    let far = BalanceParams { catch: Some(CatchParams { k: BUILDER_K.map(|v| v * 50.0), hold_s: 1.0, ramp_s: 2.0, from: None }), ..Default::default() };
     let rig = Rig::seed();
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let e = far.apply(&rig, 0.002, &mut c).unwrap_err();
-    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("too large") && e.contains("[balance.catch] k"), "{e}");
     // The same catch in f32 builds (its margins are `twin validate`'s to judge).
-    let far_float = BalanceParams { arithmetic: ArithmeticParam::Float, ..far };
-    far_float.apply(&rig, 0.002, &mut c).unwrap();
+    far.apply(&rig, 0.002, &mut c).unwrap();
+    let e = apply_arithmetic(controllers::Arithmetic::Integer, &mut c).unwrap_err();
+    assert!(e.contains("arithmetic = \"integer\"") && e.contains("too large") && e.contains("[balance.catch] k"), "{e}");
 }

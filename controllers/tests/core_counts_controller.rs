@@ -1,11 +1,12 @@
-//! The controller configured for the integer law (`[balance] arithmetic =
-//! "integer"`): it runs exactly `counts_law` on its own count windows,
+//! The controller configured for the integer law (realised with
+//! `apply_arithmetic(Arithmetic::Integer, ..)`, as `FIRMWARE_ARITHMETIC` and
+//! `[controller] arithmetic` do): it runs exactly `counts_law` on its own count windows,
 //! stays within one duty count of the same design in f32, reports the
 //! backward difference's velocities, and the design tools refuse what the
 //! law cannot hold, naming the key.
 
 use controllers::counts_law::{CountsLaw, CountsWindow};
-use controllers::design::{ArithmeticParam, BalanceParams, CatchParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};
+use controllers::design::{BalanceParams, apply_arithmetic, CatchParams, DeadBandParams, EstimatorChoice, IntegralParams, controller_config, design_observer, rig_noise};
 use controllers::estimator::TrackingGains;
 use controllers::{Arithmetic, BoardInputs, Controller, ControllerConfig, Mode};
 use model::Rig;
@@ -15,11 +16,17 @@ const BUILDER_K: [f64; 4] = [9.357766274195555, 2.0523758438969937, -0.968794973
 /// model/rigs/seed/gains-quiet.toml's K.
 const QUIET_K: [f64; 4] = [45.89559130397889, 9.523148541539245, -29.947519056504014, -16.71371094926551];
 
+/// The design applied to `config`, then realised on the integer law.
+fn apply_integer(params: &BalanceParams, rig: &Rig, config: &mut ControllerConfig) -> Result<(), String> {
+    params.apply(rig, 0.002, config)?;
+    apply_arithmetic(Arithmetic::Integer, config)
+}
+
 fn configs() -> (ControllerConfig, ControllerConfig) {
     let rig = Rig::seed();
     let float = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     let mut integer = float;
-    BalanceParams { arithmetic: ArithmeticParam::Integer, ..Default::default() }.apply(&rig, 0.002, &mut integer).unwrap();
+    apply_integer(&BalanceParams::default(), &rig, &mut integer).unwrap();
     (float, integer)
 }
 
@@ -120,7 +127,7 @@ fn the_integer_catch_starts_its_clock_at_the_catch_as_the_float_catch_does() {
     let rig = Rig::seed();
     let catch = BalanceParams { catch: Some(CatchParams { k: BUILDER_K, hold_s: 1.0, ramp_s: 2.0, from: None }), ..Default::default() };
     catch.apply(&rig, 0.002, &mut float_config).unwrap();
-    BalanceParams { arithmetic: ArithmeticParam::Integer, ..catch }.apply(&rig, 0.002, &mut integer_config).unwrap();
+    apply_integer(&catch, &rig, &mut integer_config).unwrap();
     let running_steps = start_up_alike(float_config, integer_config);
     // Past the hold and the ramp (1 500 periods).
     assert!(running_steps > 2000, "the crude rig reached Running for {running_steps} steps");
@@ -173,26 +180,28 @@ fn start_up_alike(float_config: ControllerConfig, integer_config: ControllerConf
 #[test]
 fn designs_the_integer_law_cannot_hold_are_refused_naming_the_key() {
     let rig = Rig::seed();
-    let integer = BalanceParams { arithmetic: ArithmeticParam::Integer, ..Default::default() };
+    let integer = BalanceParams::default();
     // On the tracking filter.
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::Tracking(TrackingGains::SEED_2MS)).unwrap();
-    let e = integer.apply(&rig, 0.002, &mut c).unwrap_err();
-    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("backward_difference"), "{e}");
+    let e = apply_integer(&integer, &rig, &mut c).unwrap_err();
+    assert!(e.contains("arithmetic = \"integer\"") && e.contains("backward_difference"), "{e}");
     // With the Kalman filter.
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     let filter = design_observer(&rig, &c, 0.002, &rig_noise(&rig, &c).unwrap()).unwrap();
     let with_filter = BalanceParams { observer: Some(filter.params), ..integer.clone() };
-    let e = with_filter.apply(&rig, 0.002, &mut c).unwrap_err();
-    assert!(e.contains("balance.arithmetic = \"integer\"") && e.contains("no Kalman filter"), "{e}");
+    let e = apply_integer(&with_filter, &rig, &mut c).unwrap_err();
+    assert!(e.contains("arithmetic = \"integer\"") && e.contains("no Kalman filter"), "{e}");
     // The dead-band feed-forward folds.
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     let with_ff = BalanceParams { dead_band: Some(DeadBandParams::from_rig(&rig, &c, 0.1).unwrap()), ..integer.clone() };
-    with_ff.apply(&rig, 0.002, &mut c).unwrap();
+    apply_integer(&with_ff, &rig, &mut c).unwrap();
     assert_eq!(c.balance.arithmetic, Arithmetic::Integer);
     // Gains too large for i32 on this rig.
     let mut c = controller_config(&rig, [1.0e4, 1.0, -1.0, -1.0], 0.002, EstimatorChoice::BackwardDifference).unwrap();
-    let e = integer.apply(&rig, 0.002, &mut c).unwrap_err();
+    let e = apply_integer(&integer, &rig, &mut c).unwrap_err();
     assert!(e.contains("too large for the integer law"), "{e}");
+    // A refused realisation leaves the configuration's arithmetic as it was.
+    assert_eq!(c.balance.arithmetic, Arithmetic::Float);
     // The float arithmetic is the default and leaves the law as it was.
     let mut c = controller_config(&rig, QUIET_K, 0.002, EstimatorChoice::BackwardDifference).unwrap();
     BalanceParams::default().apply(&rig, 0.002, &mut c).unwrap();
@@ -215,7 +224,7 @@ fn the_integral_and_the_feed_forward_run_in_integers_as_the_float_law_runs_them(
     };
     let mut integer_config = float_config;
     additions.apply(&rig, 0.002, &mut float_config).unwrap();
-    BalanceParams { arithmetic: ArithmeticParam::Integer, ..additions }.apply(&rig, 0.002, &mut integer_config).unwrap();
+    apply_integer(&additions, &rig, &mut integer_config).unwrap();
     assert!(float_config.balance.integral.is_some() && float_config.balance.dead_band.is_some());
     let mut float = Controller::new_running(float_config, 0, 0);
     let mut integer = Controller::new_running(integer_config, 0, 0);

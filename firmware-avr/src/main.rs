@@ -68,8 +68,9 @@ const fn new_controller() -> Controller {
     Controller::new_running(CONFIG, 0, 0)
 }
 
-/// The gains file's `[balance] arithmetic`, known when the firmware is
-/// built: the step keeps that law's code only (`Controller::step_board`).
+/// The law's arithmetic, chosen when the firmware is built
+/// (`FIRMWARE_ARITHMETIC`, resolved by build.rs): the step keeps that law's
+/// code only (`Controller::step_board`).
 const INTEGER_LAW: bool = matches!(CONFIG.balance.arithmetic, controllers::Arithmetic::Integer);
 
 /// The controller, built at compile time into `.data`. On the loop's stack

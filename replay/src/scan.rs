@@ -5,7 +5,8 @@
 //! the recorded inputs, with its disagreements counted). O(1) memory per
 //! segment: no records are kept.
 
-use controllers::design::{EstimatorChoice, GainsChoice, ResolvedGains, controller_config, resolve_gains};
+use controllers::Arithmetic;
+use controllers::design::{EstimatorChoice, GainsChoice, ResolvedGains, apply_arithmetic, controller_config, resolve_gains};
 use controllers::firmware::GainsHash;
 use controllers::telemetry::Record;
 use controllers::{BoardInputs, Controller, Mode, StateEstimate};
@@ -24,9 +25,19 @@ pub fn firmware_controller(header: &HeaderLine, rig: &Rig, gains: &ResolvedGains
     let period_s = header.period_us as f64 * 1e-6;
     let mut config = controller_config(rig, gains.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
     gains.balance.apply(rig, period_s, &mut config).map_err(|e| ReplayError::Input(format!("{}: {e}", gains.source)))?;
-    let hash = GainsHash::of_config(&config);
-    if hash != header.gains_hash {
-        notes.push(format!("the log's gains hash {} differs from {hash} of {}: the twin's controller is not the one flashed", header.gains_hash, gains.source));
+    // The arithmetic is the build's choice, not the gains file's: the one
+    // whose law hashes to the header's is the one flashed (a design that
+    // does not fold has only the float law).
+    let float_hash = GainsHash::of_config(&config);
+    if float_hash != header.gains_hash {
+        let mut integer = config;
+        let integer_hash = apply_arithmetic(Arithmetic::Integer, &mut integer).ok().map(|()| GainsHash::of_config(&integer));
+        if integer_hash == Some(header.gains_hash) {
+            notes.push(format!("the log's gains hash {} is {}'s on the integer law: replayed so", header.gains_hash, gains.source));
+            config = integer;
+        } else {
+            notes.push(format!("the log's gains hash {} differs from {float_hash} of {} (either arithmetic): the twin's controller is not the one flashed", header.gains_hash, gains.source));
+        }
     }
     Ok(if header.start_mode == Mode::Running { Controller::new_running(config, 0, 0) } else { Controller::new(config) })
 }

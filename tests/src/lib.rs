@@ -66,6 +66,21 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 /// Runs `exe` with `args` from the repository root.
+/// A copy of `scenario` in `dir` realised on the integer law (its
+/// `[controller]` gains `arithmetic = "integer"`), its relative gains path
+/// made absolute so the copy reads the same file.
+pub fn on_the_integer_law(scenario: &Path, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(scenario).unwrap_or_else(|e| panic!("{}: {e}", scenario.display()));
+    assert!(text.contains("[controller]\n") && !text.contains("arithmetic ="), "{}: expected a [controller] table without an arithmetic", scenario.display());
+    let folder = scenario.parent().expect("a scenario in a folder");
+    let text = text
+        .replace("[controller]\n", "[controller]\narithmetic = \"integer\"\n")
+        .replace("gains = \"../", &format!("gains = \"{}/../", folder.display()));
+    let path = dir.join(format!("integer-{}", scenario.file_name().expect("a file name").to_string_lossy()));
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    path
+}
+
 pub fn run(exe: &str, args: &[&str]) -> Output {
     Command::new(exe).current_dir(repo_root()).args(args).output().unwrap_or_else(|e| panic!("{exe}: {e}"))
 }

@@ -93,12 +93,13 @@ pub struct BalanceArgs {
     /// The request at which the whole feed-forward applies, N.
     #[arg(long, value_name = "N", value_parser = parse_positive, default_value_t = DEFAULT_DEAD_BAND_WIDTH_N, requires = "dead_band")]
     pub dead_band_width: f64,
-    /// Balance in integer arithmetic (`[balance] arithmetic = "integer"`):
-    /// K, the force limit and force → duty folded into i32 gains per
-    /// encoder count, a third of the float law's cycles on the AVR. With
-    /// `--integral`, `--dead-band` and `--catch-gains` too (folded the same
-    /// way); not with the Kalman filter. A design it cannot hold is refused
-    /// with the reason.
+    /// Design for the integer law: the design must fold into i32 gains per
+    /// encoder count (K, the force limit, force → duty, and `--integral`,
+    /// `--dead-band`, `--catch-gains` with it; not the Kalman filter), and
+    /// one it cannot hold is refused with the reason. The arithmetic itself
+    /// is chosen when building (`FIRMWARE_ARITHMETIC=integer`) or running
+    /// (`[controller] arithmetic = "integer"`, `twin validate --arithmetic
+    /// integer`); `twin tune` judges its candidates on the integer law.
     #[arg(long, conflicts_with = "observer")]
     pub integer_law: bool,
     /// Catch with the K of this gains file (the rig's own gains.toml, say)
@@ -235,11 +236,12 @@ pub(crate) fn design_with_additions(
         params.dead_band = Some(design::DeadBandParams::from_rig(rig, &config, args.dead_band_width)?);
     }
     if args.integer_law {
-        params.arithmetic = design::ArithmeticParam::Integer;
         // Folded here, so a design the integer law cannot hold is refused
-        // before anything is written.
+        // before anything is written. The file does not say the arithmetic:
+        // the build or the run chooses it (FIRMWARE_ARITHMETIC=integer).
         let mut config = config;
         params.apply(rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("--integer-law: {e}")))?;
+        design::apply_arithmetic(controllers::Arithmetic::Integer, &mut config).map_err(|e| TwinError::Input(format!("--integer-law: {e}")))?;
     }
     Ok((k, params))
 }

@@ -114,6 +114,8 @@ pub fn run(a: &TuneArgs) -> Result<ExitCode, TwinError> {
         tap_n_s,
         control_period_s: ((period_s - rig_period_s).abs() > 1e-12).then_some(period_s),
         plant: CampaignPlant::Analytic { rk4_step_s: physics_dt, cross_check_fraction: 0.02 },
+        // `--integer-law`: every candidate runs as the integer firmware would.
+        arithmetic: if a.balance.integer_law { twin::scenario::ArithmeticKind::Integer } else { twin::scenario::ArithmeticKind::Float },
         ..CampaignLimits::for_rig(&rig)
     };
     // The builder's gains only fill the campaign's K until each candidate's.

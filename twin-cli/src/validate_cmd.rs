@@ -54,6 +54,16 @@ pub struct CampaignArgs {
     /// The gains to validate (default: the rig's gains file).
     #[arg(long, value_name = "FILE")]
     pub gains: Option<PathBuf>,
+    /// The balancing law's arithmetic every run realises the gains with:
+    /// `float` (the seed firmware's) or `integer` (as
+    /// `FIRMWARE_ARITHMETIC=integer` builds it).
+    #[arg(long, value_name = "ARITHMETIC", value_parser = parse_arithmetic, default_value = "float")]
+    pub arithmetic: controllers::Arithmetic,
+    /// A must-fail check's fault put into the gains before the campaign
+    /// (`negate-k`, `flip-energy-gain`, `low-energy-target`): as
+    /// `FIRMWARE_MUTATION` builds it, to validate such a firmware in PIL.
+    #[arg(long, value_name = "MUTATION", value_parser = parse_mutation)]
+    pub mutation: Option<controllers::design::realisation::Mutation>,
     /// Monte Carlo runs.
     #[arg(long, default_value_t = 1000)]
     pub runs: u64,
@@ -439,10 +449,14 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
     if a.sweep_q && a.firmware.is_some() {
         return Err(TwinError::Input("--sweep-q with --firmware: a firmware's gains are built in; sweep in SIL, then build and validate the chosen gains".into()));
     }
-    let gains = resolve_gains(&rig, &[GainsChoice::File(a.gains.as_deref()), GainsChoice::RigDefault])?;
+    let mut gains = resolve_gains(&rig, &[GainsChoice::File(a.gains.as_deref()), GainsChoice::RigDefault])?;
     if let Some(w) = gains.warning() {
         eprintln!("{w}");
     }
+    if let Some(m) = a.mutation {
+        m.apply(&mut gains).map_err(TwinError::Input)?;
+    }
+    limits.arithmetic = twin::scenario::ArithmeticKind::of(a.arithmetic);
     let swing_up = match (a.swing_up, gains.swing_up) {
         (false, _) => None,
         (true, Some(p)) => Some(p),
@@ -520,4 +534,12 @@ pub fn run(args: &ValidateArgs) -> Result<ExitCode, TwinError> {
         write_report(p, &r, !a.no_wall_time)?;
     }
     Ok(if r.safe_to_flash { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn parse_arithmetic(s: &str) -> Result<controllers::Arithmetic, String> {
+    controllers::design::realisation::parse_arithmetic(s)
+}
+
+fn parse_mutation(s: &str) -> Result<controllers::design::realisation::Mutation, String> {
+    controllers::design::realisation::Mutation::parse(s)
 }

@@ -46,13 +46,15 @@ fn lifts(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 fn the_tuned_designs_lose_a_hand_lift_and_keep_it_when_caught_gently() {
     let dir = scratch("catch_lifts");
     let seed = repo_root().join("model/rigs/seed");
-    for scenario in lifts(&dir) {
-        let s = scenario.to_str().unwrap();
-        for (alone, caught) in [
-            ("gains-quiet.toml", "gains-quiet-catch.toml"),
-            ("gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml"),
-            ("gains-quiet-lqi-integer.toml", "gains-quiet-lqi-catch-integer.toml"),
+    for float_scenario in lifts(&dir) {
+        // The same lift on the integer law: the scenario realises it.
+        let integer_scenario = test_support::on_the_integer_law(&float_scenario, &dir);
+        for (scenario, alone, caught) in [
+            (&float_scenario, "gains-quiet.toml", "gains-quiet-catch.toml"),
+            (&float_scenario, "gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml"),
+            (&integer_scenario, "gains-quiet-lqi.toml", "gains-quiet-lqi-catch.toml"),
         ] {
+            let s = scenario.to_str().unwrap();
             let out = twin(&["run", s, "--gains", seed.join(alone).to_str().unwrap(), "-q"]);
             assert_eq!(out.status.code(), Some(1), "{alone} on {s}: expected to lose the pendulum (max |θ| or the track end)");
             let summary = dir.join("caught.json");
@@ -90,10 +92,12 @@ fn the_caught_lqi_design_is_safe_and_quiet_across_a_campaign() {
 #[test]
 fn twin_lqr_catch_gains_writes_the_shipped_files() {
     let dir = scratch("catch_lqr");
+    // `--integer-law` checks the design folds and writes the same design:
+    // the arithmetic is the build's or the run's to choose.
     let cases: [(&str, &[&str]); 3] = [
         ("gains-quiet-catch.toml", &["--q", "1,1,1000,10"]),
         ("gains-quiet-lqi-catch.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band"]),
-        ("gains-quiet-lqi-catch-integer.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band", "--integer-law"]),
+        ("gains-quiet-lqi-catch.toml", &["--q", "1,1,300,10", "--integral", "300", "--dead-band", "--integer-law"]),
     ];
     for (shipped, flags) in cases {
         let out_file = dir.join(shipped);
@@ -179,12 +183,11 @@ fn the_catchs_k_and_the_hand_overs_blends_are_judged_as_the_nominal_loop() {
 
 #[test]
 fn the_integer_law_runs_the_caught_lqi_design_through_the_start_up_as_the_float_law() {
-    let seed = repo_root().join("model/rigs/seed");
-    let (float, integer) = (gains_file(&seed.join("gains-quiet-lqi-catch.toml")), gains_file(&seed.join("gains-quiet-lqi-catch-integer.toml")));
-    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
-    let mut as_float = integer.clone();
-    as_float.balance.arithmetic = controllers::design::ArithmeticParam::Float;
-    assert_eq!(as_float, float, "gains-quiet-lqi-catch-integer.toml is gains-quiet-lqi-catch.toml with [balance] arithmetic = \"integer\"");
+    // One design, two realisations: the scenarios differ in the arithmetic only.
+    let controller = |p: &str| twin::scenario::Scenario::load(&repo_root().join(p)).unwrap().controller;
+    let (float, integer) = (controller("scenarios/startup-sequence-quiet.toml"), controller("scenarios/startup-sequence-quiet-integer.toml"));
+    assert_eq!(integer.arithmetic, twin::scenario::ArithmeticKind::Integer);
+    assert_eq!(twin::scenario::ControllerSpec { arithmetic: twin::scenario::ArithmeticKind::Float, ..integer }, float);
     let dir = scratch("catch_integer");
     let run = |scenario: &str| {
         let path = dir.join("summary.json");

@@ -100,20 +100,110 @@ fn the_tuned_gains_balance_quietly_on_the_firmware_as_in_sil() {
     quiet_on_firmware(&quiet, "quiet-balance.toml");
 }
 
-/// Step 13's budget for the RUNNING step, in cycles (issue 17, item 5).
-const RUNNING_STEP_MEAN_BUDGET: f64 = 2500.0;
-const RUNNING_STEP_MAX_BUDGET: u32 = 3000;
+/// One row of firmware-avr/variants.toml, the table build-pil.sh builds.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Variant {
+    name: String,
+    gains: String,
+    #[serde(default)]
+    start: Option<String>,
+    #[serde(default)]
+    arithmetic: Option<String>,
+    #[serde(default)]
+    mutation: Option<String>,
+    #[serde(default)]
+    must_fail: Option<MustFail>,
+    #[serde(default)]
+    budget: Option<Budget>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MustFail {
+    scenario: String,
+    kill: String,
+}
+
+/// The RUNNING step's cycle budget of a variant (Step 13's for the
+/// integer law: mean 2 500, max 3 000).
+#[derive(Debug, Clone, Copy, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Budget {
+    mean: f64,
+    #[serde(default)]
+    max: Option<u32>,
+}
+
+fn variants() -> Vec<Variant> {
+    #[derive(serde::Deserialize)]
+    struct Table {
+        variant: Vec<Variant>,
+    }
+    let path = repo().join("firmware-avr/variants.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    toml::from_str::<Table>(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display())).variant
+}
+
+fn variant(name: &str) -> Variant {
+    variants().into_iter().find(|v| v.name == name).unwrap_or_else(|| panic!("firmware-avr/variants.toml has no variant {name:?}"))
+}
+
+/// The RUNNING step of `name`'s PIL run within the table's budget.
+fn within_budget(name: &str, p: &twin::board::pil::PilReport) {
+    let b = variant(name).budget.unwrap_or_else(|| panic!("variants.toml: {name} has no budget"));
+    println!("{name}.elf: RUNNING step mean {} max {} cycles (budget {} / {:?}), {} B never touched", p.step_cycles_running_mean, p.step_cycles_running_max, b.mean, b.max, p.ram_free_bytes);
+    assert!(p.step_cycles_running_mean <= b.mean, "{name}: RUNNING step mean {} cycles (budget {})", p.step_cycles_running_mean, b.mean);
+    if let Some(max) = b.max {
+        assert!(p.step_cycles_running_max <= max, "{name}: RUNNING step max {} cycles (budget {max})", p.step_cycles_running_max);
+    }
+}
+
+#[test]
+fn the_variants_table_is_well_formed_and_every_row_was_built() {
+    let all = variants();
+    let mut names: Vec<&str> = all.iter().map(|v| v.name.as_str()).collect();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), all.len(), "variant names repeat");
+    for v in &all {
+        assert!(repo().join("model/rigs/seed").join(&v.gains).is_file(), "{}: gains {}", v.name, v.gains);
+        assert!(matches!(v.start.as_deref(), None | Some("homing" | "running" | "swing-up")), "{}: start {:?}", v.name, v.start);
+        if let Some(a) = &v.arithmetic {
+            controllers::design::realisation::parse_arithmetic(a).unwrap_or_else(|e| panic!("{}: {e}", v.name));
+        }
+        // A mutation must say what it must fail, and only a mutation may.
+        assert_eq!(v.mutation.is_some(), v.must_fail.is_some(), "{}: a mutation and its must_fail go together", v.name);
+        if let Some(m) = &v.mutation {
+            controllers::design::realisation::Mutation::parse(m).unwrap_or_else(|e| panic!("{}: {e}", v.name));
+        }
+        assert!(elf(&v.name).is_some() || !test_support::under_ci(), "{}", v.name);
+    }
+}
+
+#[test]
+fn every_must_fail_variant_fails_its_scenario() {
+    let rows: Vec<Variant> = variants().into_iter().filter(|v| v.must_fail.is_some()).collect();
+    assert!(rows.len() >= 3, "{rows:?}");
+    for v in rows {
+        let Some(firmware) = elf(&v.name) else { continue };
+        let must = v.must_fail.as_ref().unwrap();
+        let s = setup(&format!("{}.toml", must.scenario)).with_firmware(&firmware).unwrap();
+        let o = sim::run(&s, &mut []).unwrap();
+        assert!(!o.pass, "{}.elf passed {}: a must-fail build that passes means the check is broken", v.name, must.scenario);
+        if !must.kill.is_empty() {
+            assert_eq!(o.metrics.kill_reason.as_deref(), Some(must.kill.as_str()), "{}.elf on {}: {:?}", v.name, must.scenario, o.events);
+        }
+        println!("{}.elf was caught on {}: {:?}", v.name, must.scenario, o.metrics.kill_reason);
+    }
+}
 
 #[test]
 fn the_integer_law_balances_quietly_on_the_firmware_within_the_step_budget() {
     let Some(integer) = elf("quiet-integer") else { return };
     let o = quiet_on_firmware(&integer, "quiet-balance-integer.toml");
     let p = o.pil.as_ref().unwrap();
-    assert!(
-        p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET && p.step_cycles_running_max <= RUNNING_STEP_MAX_BUDGET,
-        "RUNNING step mean {} max {} cycles (budget {RUNNING_STEP_MEAN_BUDGET} / {RUNNING_STEP_MAX_BUDGET})",
-        p.step_cycles_running_mean, p.step_cycles_running_max
-    );
+    within_budget("quiet-integer", p);
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
 }
 
@@ -125,12 +215,7 @@ fn the_lqi_design_on_the_integer_law_balances_quietly_on_the_firmware_within_the
     let Some(firmware) = elf("quiet-lqi-integer") else { return };
     let o = quiet_on_firmware(&firmware, "quiet-balance-lqi-integer.toml");
     let p = o.pil.as_ref().unwrap();
-    println!("quiet-lqi-integer.elf: RUNNING step mean {} max {} cycles, {} B never touched", p.step_cycles_running_mean, p.step_cycles_running_max, p.ram_free_bytes);
-    assert!(
-        p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET && p.step_cycles_running_max <= RUNNING_STEP_MAX_BUDGET,
-        "RUNNING step mean {} max {} cycles (budget {RUNNING_STEP_MEAN_BUDGET} / {RUNNING_STEP_MAX_BUDGET})",
-        p.step_cycles_running_mean, p.step_cycles_running_max
-    );
+    within_budget("quiet-lqi-integer", p);
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
 }
 
@@ -220,14 +305,14 @@ fn the_quiet_design_caught_gently_on_the_integer_law_runs_the_start_up_within_th
     let (o, pil_trace) = run_traced(&sil.clone().with_firmware(&elf_path).unwrap());
     assert!(o.pass, "{:?}", o.criteria);
     let p = o.pil.as_ref().unwrap();
-    println!("startup-quiet-integer.elf: RUNNING step mean {} max {} cycles, {} B never touched", p.step_cycles_running_mean, p.step_cycles_running_max, p.ram_free_bytes);
+
     // The zero changes cost no more than the float law's (the cart biases
     // come from the fold), so no step misses the lead. The window's first
     // periods after the catch scale their differences (up to ≈ 3 900
     // cycles, docs/firmware.md): the mean is held to the budget here, the
     // max to the lead.
     assert_eq!(p.missed_deadlines, 0, "RUNNING max {} cycles", p.step_cycles_running_max);
-    assert!(p.step_cycles_running_mean <= RUNNING_STEP_MEAN_BUDGET, "RUNNING step mean {} cycles (budget {RUNNING_STEP_MEAN_BUDGET})", p.step_cycles_running_mean);
+    within_budget("startup-quiet-integer", p);
     assert!(p.ram_free_bytes >= controllers::firmware::MIN_FREE_RAM_BYTES, "{} B free", p.ram_free_bytes);
     clean_and_agreeing(&o, &pil_trace, &sil);
 }
@@ -457,11 +542,10 @@ fn validation_on_the_firmware_is_deterministic_whatever_the_threads_and_checks_i
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("are not the gains of the run") && err.contains("K under validation") && err.contains("FIRMWARE_GAINS"), "{err}");
-    // With the gains it was built with, it runs — and the campaign says not safe.
-    let gains = repo().join("firmware-avr/target/pil/wrong-sign-gains.toml");
+    // With the fault it was built with, it runs — and the campaign says not safe.
     let json = dir.join("wrong.json");
     let o = twin(&[
-        "validate", "--runs", "2", "--firmware", wrong.to_str().unwrap(), "--gains", gains.to_str().unwrap(),
+        "validate", "--runs", "2", "--firmware", wrong.to_str().unwrap(), "--mutation", variant("wrong-sign").mutation.as_deref().unwrap(),
         "--json", json.to_str().unwrap(), "--out", dir.join("out-wrong").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stdout));

@@ -131,11 +131,11 @@ fn bad_tune_arguments_are_refused() {
 #[test]
 fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
     let root = test_support::repo_root();
-    let (float, integer) = (gains_file("model/rigs/seed/gains-quiet.toml"), gains_file("model/rigs/seed/gains-quiet-integer.toml"));
-    // The same design, only the arithmetic differs.
-    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
-    let as_float = controllers::design::GainsFile { balance: float.balance.clone(), ..integer.clone() };
-    assert_eq!(as_float, float, "gains-quiet-integer.toml is gains-quiet.toml with [balance] arithmetic = \"integer\"");
+    // One design, two realisations: the scenarios differ in the arithmetic only.
+    let controller = |p: &str| twin::scenario::Scenario::load(&root.join(p)).unwrap().controller;
+    let integer = controller("scenarios/quiet-balance-integer.toml");
+    assert_eq!(integer.arithmetic, twin::scenario::ArithmeticKind::Integer);
+    assert_eq!(twin::scenario::ControllerSpec { arithmetic: twin::scenario::ArithmeticKind::Float, ..integer }, controller("scenarios/quiet-balance.toml"));
 
     let dir = scratch("quiet_balance_integer");
     let run = |scenario: &str, extra: &[&str], name: &str| {
@@ -155,11 +155,9 @@ fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
     // builder's K, whose float law passes this scenario (the tuned K does
     // not, in either arithmetic: the catch from the hand's lift runs it
     // into the track's end).
-    let builder = std::fs::read_to_string(root.join("model/rigs/seed/gains.toml")).unwrap();
-    let builder_integer = dir.join("gains-integer.toml");
-    std::fs::write(&builder_integer, format!("{builder}\n[balance]\narithmetic = \"integer\"\n")).unwrap();
     let float_startup = run("scenarios/startup-sequence.toml", &[], "startup-float");
-    let s = run("scenarios/startup-sequence.toml", &["--gains", builder_integer.to_str().unwrap()], "startup-integer");
+    let startup_integer = test_support::on_the_integer_law(&root.join("scenarios/startup-sequence.toml"), &dir);
+    let s = run(startup_integer.to_str().unwrap(), &[], "startup-integer");
     assert_eq!(s["pass"].as_bool(), Some(true), "{s}");
     assert_eq!(s["balancing_from_s"], float_startup["balancing_from_s"], "the same start-up, caught at the same instant");
     let (sx, fx) = (s["steady_rms_x_m"].as_f64().unwrap(), float_startup["steady_rms_x_m"].as_f64().unwrap());
@@ -168,12 +166,13 @@ fn the_integer_law_balances_the_tuned_design_as_quietly_as_the_float_law() {
 
 #[test]
 fn the_integer_law_runs_the_lqi_design_as_quietly_as_the_float_law() {
-    let (float, integer) = (gains_file("model/rigs/seed/gains-quiet-lqi.toml"), gains_file("model/rigs/seed/gains-quiet-lqi-integer.toml"));
-    assert_eq!(integer.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
-    assert!(integer.balance.integral.is_some() && integer.balance.dead_band.is_some());
-    let mut as_float = integer.clone();
-    as_float.balance.arithmetic = controllers::design::ArithmeticParam::Float;
-    assert_eq!(as_float, float, "gains-quiet-lqi-integer.toml is gains-quiet-lqi.toml with [balance] arithmetic = \"integer\"");
+    let shipped = gains_file("model/rigs/seed/gains-quiet-lqi.toml");
+    assert!(shipped.balance.integral.is_some() && shipped.balance.dead_band.is_some());
+    let root = test_support::repo_root();
+    let controller = |p: &str| twin::scenario::Scenario::load(&root.join(p)).unwrap().controller;
+    let integer = controller("scenarios/quiet-balance-lqi-integer.toml");
+    assert_eq!(integer.arithmetic, twin::scenario::ArithmeticKind::Integer);
+    assert_eq!(twin::scenario::ControllerSpec { arithmetic: twin::scenario::ArithmeticKind::Float, ..integer }, controller("scenarios/quiet-balance-lqi.toml"));
     let dir = scratch("quiet_balance_lqi_integer");
     let run = |scenario: &str, name: &str| {
         let path = dir.join(format!("{name}.json"));
@@ -191,21 +190,21 @@ fn the_integer_law_runs_the_lqi_design_as_quietly_as_the_float_law() {
     let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,300,10", "--integral", "300", "--dead-band", "--integer-law", "--out", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let written = gains_file(&file);
-    assert_eq!((written.k, &written.balance), (integer.k, &integer.balance), "twin lqr --integer-law --integral 300 --dead-band");
+    assert_eq!((written.k, &written.balance), (shipped.k, &shipped.balance), "twin lqr --integer-law --integral 300 --dead-band");
 }
 
 #[test]
-fn twin_lqr_integer_law_writes_the_switch_and_refuses_what_it_cannot_hold() {
+fn twin_lqr_integer_law_writes_the_design_it_checked_and_refuses_what_it_cannot_hold() {
     let dir = scratch("quiet_balance_lqr_integer");
     let file = dir.join("gains.toml");
     let out = twin(&["lqr", "--method", "sampled", "--q", "1,1,1000,10", "--integer-law", "--out", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-    let (written, shipped) = (gains_file(&file), gains_file("model/rigs/seed/gains-quiet-integer.toml"));
-    assert_eq!(written.balance.arithmetic, controllers::design::ArithmeticParam::Integer);
+    let (written, shipped) = (gains_file(&file), gains_file("model/rigs/seed/gains-quiet.toml"));
     assert_eq!(written.k, shipped.k, "twin tune's Q, designed again by twin lqr");
-    // It runs as the shipped file does.
+    assert_eq!(written.balance, shipped.balance, "the arithmetic is not the file's");
+    // It runs on the integer law as the shipped design does.
     let summary = dir.join("run.json");
-    let out = twin(&["run", "scenarios/quiet-balance.toml", "--gains", file.to_str().unwrap(), "--json", summary.to_str().unwrap(), "-q"]);
+    let out = twin(&["run", "scenarios/quiet-balance-integer.toml", "--gains", file.to_str().unwrap(), "--json", summary.to_str().unwrap(), "-q"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     // Refused: with the Kalman filter, without a sampled period, with gains too
     // large for i32 on this rig; nothing written.

@@ -21,8 +21,7 @@ use super::param::need;
 use super::error::DesignError;
 use super::lqr::{Method, design, upright_ab};
 use super::observer::{ObserverParams, observer_gains};
-use crate::counts_law::CountsLaw;
-use crate::{Arithmetic, ControllerConfig};
+use crate::ControllerConfig;
 use crate::compensation::{DeadBandFeedForward, IntegralAction};
 
 /// The gains file's `[balance.integral]`.
@@ -49,29 +48,12 @@ pub struct DeadBandParams {
     pub band_n: f64,
 }
 
-/// The gains file's `[balance] arithmetic`: `"float"` (the seed's, the
-/// default) or `"integer"` (the law folded per count, `counts_law.rs`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ArithmeticParam {
-    #[default]
-    Float,
-    Integer,
-}
-
-impl ArithmeticParam {
-    fn is_float(&self) -> bool {
-        matches!(self, Self::Float)
-    }
-}
-
-/// The gains file's balancing additions, each absent on the seed, and the
-/// law's arithmetic.
+/// The gains file's balancing additions, each absent on the seed. The
+/// law's arithmetic is not among them: it is a realisation, chosen when
+/// building or running (`realisation.rs`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BalanceParams {
-    #[serde(default, skip_serializing_if = "ArithmeticParam::is_float")]
-    pub arithmetic: ArithmeticParam,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observer: Option<ObserverParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -84,7 +66,7 @@ pub struct BalanceParams {
 
 impl BalanceParams {
     pub fn is_empty(&self) -> bool {
-        self.arithmetic.is_float() && self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none() && self.catch.is_none()
+        self.observer.is_none() && self.integral.is_none() && self.dead_band.is_none() && self.catch.is_none()
     }
 
     /// The controller's constants for `rig`, into `config`: the filter at
@@ -114,15 +96,6 @@ impl BalanceParams {
                 Some(p.gains())
             }
             None => None,
-        };
-        config.balance.arithmetic = match self.arithmetic {
-            ArithmeticParam::Float => Arithmetic::Float,
-            ArithmeticParam::Integer => {
-                // Refused here, with the reason, so that no controller is
-                // ever built on a design that does not fold.
-                CountsLaw::fold(config).map_err(|e| format!("balance.arithmetic = \"integer\": {e}"))?;
-                Arithmetic::Integer
-            }
         };
         Ok(())
     }

@@ -23,13 +23,10 @@
 //!   feed-forward the balancing law adds to K (`twin lqr --observer
 //!   --integral Q_I --dead-band`; keys in `design::observer` and
 //!   `design::compensation`).
-//! * `[balance] arithmetic` (optional): `"float"` (the default, the seed
-//!   firmware's f32 law) or `"integer"`: state feedback on the backward
-//!   difference, and the integral and the feed-forward above, folded into
-//!   i32 gains per encoder count (`controllers::counts_law`,
-//!   `counts_additions`); a design it cannot hold (the observer, a catch,
-//!   the tracking filter, gains whose sums overflow i32 within the kill
-//!   rules) is refused with the reason.
+//! * No `[balance] arithmetic`: the law's arithmetic is a realisation,
+//!   chosen when building (`FIRMWARE_ARITHMETIC=integer`) or running
+//!   (`[controller] arithmetic`, `twin validate --arithmetic`), and a file
+//!   that still names it is refused with where it went (`realisation.rs`).
 //!
 //! ```toml
 //! k = [9.35777, 2.05238, -0.968795, -1.56884]
@@ -293,6 +290,17 @@ impl GainsFile {
     /// Reads a gains file. `file_name` is only used in error messages, which
     /// give it with the line and column of the problem.
     pub fn from_toml_str(text: &str, file_name: &str) -> Result<GainsFile, GainsFileError> {
+        // Before the parse's own "unknown field": where the key went.
+        if let Some(span) = key_span(text, &["balance", "arithmetic"]) {
+            let (l, c) = line_column(text, span.start);
+            return Err(GainsFileError::Invalid {
+                file: file_name.to_string(),
+                key: "balance.arithmetic".to_string(),
+                line: Some(l),
+                column: Some(c),
+                message: "the arithmetic is chosen when the firmware is built or a run starts, not in the design: FIRMWARE_ARITHMETIC=integer firmware-avr/build.sh, `arithmetic = \"integer\"` in a scenario's [controller], `twin validate --arithmetic integer`; delete this key".to_string(),
+            });
+        }
         let parsed: GainsFile = toml::from_str(text).map_err(|e| {
             let (line, column) = match e.span() {
                 Some(span) => {

@@ -14,6 +14,8 @@
 //! * [`gains_choice`]: which gains a run uses, and the rig-stamp policy.
 //! * [`rig_config`]: a rig's hardware profile → the controller's constants.
 //! * [`swing_up`]: the gains file's `[swing_up]` → the swing-up's constants.
+//! * [`realisation`]: rig + design + realisation (arithmetic, start mode,
+//!   lead) → what is flashed and run, with the loop period and latency rules.
 
 pub mod catch;
 pub mod compensation;
@@ -25,13 +27,14 @@ pub mod lqr;
 pub mod method;
 pub mod observer;
 pub mod param;
+pub mod realisation;
 pub mod riccati;
 pub mod rig_config;
 pub mod swing_up;
 mod validate;
 
 pub use catch::{CatchParams, MAX_CATCH_HOLD_S};
-pub use compensation::{ArithmeticParam, BalanceParams, DeadBandParams, IntegralParams, design_lqi};
+pub use compensation::{BalanceParams, DeadBandParams, IntegralParams, design_lqi};
 pub use discretize::{SampledCost, sampled_cost, zoh};
 pub use error::DesignError;
 pub use gains_choice::{GainsChoice, GainsError, ResolvedGains, resolve as resolve_gains, rig_stamp, stamp_mismatch};
@@ -42,5 +45,6 @@ pub use lqr::{
 pub use observer::{NoiseSpec, ObserverDesign, ObserverParams, design_observer, observer_gains, rig_noise};
 pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};
 pub use swing_up::{SwingUpParams, swing_up_config};
+pub use realisation::{FirmwareTiming, Realisation, Resolved, apply_arithmetic, loop_period_s, resolve as resolve_realisation, sample_lead_s};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
 pub use validate::{PSD_TOL, SYMMETRY_TOL};

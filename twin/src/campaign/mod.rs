@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TwinError;
 use crate::margins::LoopSpec;
 use crate::rng::Rng;
-use crate::scenario::{ActuatorKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, HAND_DAMPING_N_M_S_RAD, HAND_STIFFNESS_N_M_RAD, HandSpec, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
+use crate::scenario::{ActuatorKind, ArithmeticKind, ControllerKind, ControllerSpec, Criteria, Disturbance, Engine, HAND_DAMPING_N_M_S_RAD, HAND_STIFFNESS_N_M_RAD, HandSpec, Initial, OutputSpec, PlantSpec, Scenario, SensorKind, SensorSpec};
 use crate::sim::{self, SimSetup};
 
 pub mod cross_check;
@@ -95,13 +95,14 @@ impl Campaign {
         let period_s = self.nominal_period_s();
         let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
         self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
+        controllers::design::apply_arithmetic(self.limits.arithmetic.law(), &mut config).map_err(|e| TwinError::Input(format!("{}: realised with {e}", self.gains_source)))?;
         Ok(config)
     }
 
     /// The control period the margins are judged at: the campaign's
     /// override, else the rig's, else the seed's 2 ms.
     pub fn nominal_period_s(&self) -> f64 {
-        self.limits.control_period_s.or(self.rig.hardware.as_ref().map(|h| h.control.period_s.value)).unwrap_or(0.002)
+        controllers::design::loop_period_s(self.limits.control_period_s, self.rig.hardware.as_ref().map(|h| h.control.period_s.value)).unwrap_or(0.002)
     }
 
     /// A PIL campaign validates the gains a firmware was built with: it
@@ -168,6 +169,10 @@ pub struct CampaignLimits {
     /// period the gains were designed for, e.g. a 1 kHz design on a 2 ms rig.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control_period_s: Option<f64>,
+    /// The balancing law's arithmetic every run realises the design with
+    /// (absent from a report: float).
+    #[serde(default, skip_serializing_if = "ArithmeticKind::is_float")]
+    pub arithmetic: ArithmeticKind,
     /// The plant every run steps (absent from a report: rapier).
     #[serde(default, skip_serializing_if = "CampaignPlant::is_rapier")]
     pub plant: CampaignPlant,
@@ -243,6 +248,7 @@ impl Default for CampaignLimits {
             balanced_for_s: None,
             physics_dt_s: None,
             control_period_s: None,
+            arithmetic: ArithmeticKind::Float,
             plant: CampaignPlant::Rapier,
             hand: None,
         }
@@ -365,12 +371,10 @@ pub struct RunRecord {
     pub steady_rms_theta_rad: Option<f64>,
 }
 
-/// The sample-to-PWM latency the firmware has: the rig's, or a swing-up
-/// firmware's longer lead, or as early as a balancing filter was designed
-/// for (the same rule as `sim::setup`'s default latency).
+/// The sample-to-PWM latency the firmware has (`controllers::design::
+/// sample_lead_s`, the rule its build and `sim::setup` apply).
 fn nominal_latency_s(rig_latency_s: f64, swings_up: bool, balance: &controllers::design::BalanceParams) -> f64 {
-    let latency_s = if swings_up { rig_latency_s.max(crate::sim::swing_up_lead_s()) } else { rig_latency_s };
-    balance.observer.as_ref().map_or(latency_s, |o| latency_s.max(o.latency_s))
+    controllers::design::sample_lead_s(rig_latency_s, swings_up, balance.observer.as_ref().map(|o| o.latency_s))
 }
 
 /// The scenario of run `index`: everything drawn from (seed, index).
@@ -426,7 +430,7 @@ pub fn sample_scenario(
         }
     }
     // The clock's tolerance is relative: the same share of another period.
-    let nominal_period = lim.control_period_s.unwrap_or(h.control.period_s.value);
+    let nominal_period = controllers::design::loop_period_s(lim.control_period_s, Some(h.control.period_s.value)).unwrap_or(h.control.period_s.value);
     let period_tol = h.control.period_s.tol * nominal_period / h.control.period_s.value;
     let period = nominal_period + rng.uniform(-period_tol, period_tol);
     let nominal_latency = nominal_latency_s(h.control.latency_s.value, swing_up.is_some(), balance);
@@ -485,6 +489,7 @@ pub fn sample_scenario(
             latency_s: Some(latency),
             swing_up_gains: swing_up.copied(),
             balance: balance.clone(),
+            arithmetic: lim.arithmetic,
             ..ControllerSpec::default()
         },
         sensors,

@@ -237,10 +237,45 @@ pub struct ControllerSpec {
     /// when any is given; a campaign writes its runs so.
     #[serde(default, skip_serializing_if = "controllers::design::BalanceParams::is_empty")]
     pub balance: controllers::design::BalanceParams,
+    /// The balancing law's numbers, a realisation of the design (never in
+    /// its gains file): "float", the seed firmware's f32, or "integer", the
+    /// same law folded per encoder count (`controllers::counts_law`).
+    #[serde(default, skip_serializing_if = "ArithmeticKind::is_float")]
+    pub arithmetic: ArithmeticKind,
     /// Caps the swing-up's duty for this run below its table's `max_duty`
     /// (PWM counts, 1 ..= the rig's cap): the swing-up at a lower cap.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub swing_up_max_duty: Option<u16>,
+}
+
+/// `[controller] arithmetic`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArithmeticKind {
+    #[default]
+    Float,
+    Integer,
+}
+
+impl ArithmeticKind {
+    pub fn is_float(&self) -> bool {
+        *self == Self::Float
+    }
+
+    /// The controller's own.
+    pub fn law(self) -> controllers::Arithmetic {
+        match self {
+            Self::Float => controllers::Arithmetic::Float,
+            Self::Integer => controllers::Arithmetic::Integer,
+        }
+    }
+
+    pub fn of(law: controllers::Arithmetic) -> Self {
+        match law {
+            controllers::Arithmetic::Float => Self::Float,
+            controllers::Arithmetic::Integer => Self::Integer,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]

@@ -38,7 +38,7 @@ use crate::time::{secs, to_ns};
 mod setup;
 
 pub use crate::sample::{EventKind, Fanout, Observer, Sample, SimEvent};
-pub use setup::{BoardSpec, SimSetup, TRACKING_BANDWIDTH_RAD_S, swing_up_lead_s};
+pub use setup::{BoardSpec, SimSetup, TRACKING_BANDWIDTH_RAD_S};
 
 /// What a run produced.
 #[derive(Debug, Clone)]

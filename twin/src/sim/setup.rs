@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use controllers::ControllerConfig;
-use controllers::design::{EstimatorChoice, GainsChoice, controller_config, resolve_gains, swing_up_config};
+use controllers::design::{EstimatorChoice, GainsChoice, apply_arithmetic, controller_config, loop_period_s, resolve_gains, sample_lead_s, swing_up_config};
 use controllers::firmware::{FirmwareNeeds, GainsHash, StartMode};
 use model::Rig;
 
@@ -15,11 +15,6 @@ use crate::error::TwinError;
 use crate::plant::rapier_plant::{DEFAULT_PHYSICS_DT_S, DEFAULT_SOLVER_ITERATIONS};
 use crate::scenario::{ActuatorKind, ControllerKind, EstimatorKind, Scenario, SensorKind};
 use crate::time::to_ns;
-
-/// The sample-to-PWM lead of a swing-up firmware, s.
-pub fn swing_up_lead_s() -> f64 {
-    f64::from(controllers::firmware::SWING_UP_LEAD_US) * 1e-6
-}
 
 /// The bandwidth of the tracking estimator when a scenario picks it.
 pub const TRACKING_BANDWIDTH_RAD_S: f64 = 60.0;
@@ -159,16 +154,13 @@ impl SimSetup {
         let rig_period = rig.hardware.as_ref().map(|h| h.control.period_s.value);
         let physics_dt_s = scenario.plant.physics_dt_s.unwrap_or(DEFAULT_PHYSICS_DT_S);
         // A bare URDF with inline gains and no period: control every physics step.
-        let control_period_s = c.period_s.or(design_period).or(rig_period).unwrap_or(physics_dt_s);
-        let rig_latency_s = rig.hardware.as_ref().map_or(0.0, |h| h.control.latency_s.value);
-        // A swing-up firmware samples earlier: its longer step needs the
-        // contract's lead (controllers::firmware::SWING_UP_LEAD_US).
-        let default_latency_s = if swings_up { rig_latency_s.max(swing_up_lead_s()) } else { rig_latency_s };
-        // A balancing filter's firmware samples as early as the filter was
-        // designed for (controllers::firmware::OBSERVER_LEAD_US).
-        let default_latency_s = match &balance.observer {
-            Some(o) => default_latency_s.max(o.latency_s),
-            None => default_latency_s,
+        let control_period_s = c.period_s.or(loop_period_s(design_period, rig_period)).unwrap_or(physics_dt_s);
+        // The firmware's sample lead (the rig's, or longer where its step
+        // needs it: `controllers::design::sample_lead_s`, the rule the
+        // firmware's build applies); a bare URDF has no loop delay.
+        let default_latency_s = match rig.hardware.as_ref() {
+            Some(h) => sample_lead_s(h.control.latency_s.value, swings_up, balance.observer.as_ref().map(|o| o.latency_s)),
+            None => 0.0,
         };
         let latency_s = c.latency_s.unwrap_or(default_latency_s);
         let solver_iterations = scenario.plant.solver_iterations.unwrap_or(DEFAULT_SOLVER_ITERATIONS);
@@ -193,6 +185,7 @@ impl SimSetup {
                 // period; a run's period is the clock's spread about it.
                 balance.apply(base_rig, design_period.unwrap_or(control_period_s), &mut config)
                     .map_err(|e| TwinError::Input(format!("{gains_source}: {e}")))?;
+                apply_arithmetic(c.arithmetic.law(), &mut config).map_err(|e| TwinError::Input(format!("{shown}: {gains_source} realised with {e}")))?;
                 if swings_up {
                     let params = swing_up_params.ok_or_else(|| TwinError::Input(format!(
                         "{shown}: the swing-up needs a gains file with a [swing_up] table ({} has none): design one with `twin swingup --out FILE`", gains_source)))?;
