@@ -151,7 +151,7 @@ fn main() {
     writeln!(w, "/// [driver] direction_low_is_positive_x.").unwrap();
     writeln!(w, "pub const DIRECTION_LOW_IS_POSITIVE_X: bool = {};", hardware.driver.direction_low_is_positive_x).unwrap();
     writeln!(w, "/// Control cycles before a `sim` build halts.").unwrap();
-    writeln!(w, "#[allow(dead_code)]\npub const SIM_CYCLES: u32 = {sim_cycles};").unwrap();
+    writeln!(w, "pub const SIM_CYCLES: u32 = {sim_cycles};").unwrap();
 
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let path = out_dir.join("rig_config.rs");

@@ -22,7 +22,6 @@ const CART_A: u8 = pins::CART_A.mask();
 const CART_B: u8 = pins::CART_B.mask();
 const PEND_A: u8 = pins::PENDULUM_A.mask();
 const PEND_B: u8 = pins::PENDULUM_B.mask();
-#[cfg_attr(feature = "bench-running", allow(dead_code))]
 const LIMIT: u8 = pins::LIMIT.mask();
 
 /// Encoder counters, written only by INT0 / INT1.
@@ -66,7 +65,6 @@ fn INT1() {
 }
 
 /// The counters and the switch now.
-#[cfg(not(feature = "bench-running"))]
 pub fn read() -> BoardInputs {
     let (cart_counts, pendulum_counts) = interrupt::free(|_| (CART_COUNTS.get(), PENDULUM_COUNTS.get()));
     BoardInputs { cart_counts, pendulum_counts, limit_switch_pressed: pind() & LIMIT != 0 }
@@ -74,7 +72,6 @@ pub fn read() -> BoardInputs {
 
 /// Bench build: synthetic counts, a slow triangle of ±8 pendulum counts
 /// (±0.05 rad) and ±64 cart counts (±3.8 mm), inside every kill limit.
-#[cfg(feature = "bench-running")]
 pub fn read_bench(seq: u32) -> BoardInputs {
     let phase = (seq & 63) as i32;
     let tri = if phase < 32 { phase - 16 } else { 48 - phase };

@@ -25,6 +25,9 @@ mod encoders;
 mod shared;
 mod timer;
 mod uart;
+mod variant;
+
+use variant::{START_MODE, STEP_CYCLES, StepCycles};
 
 include!(concat!(env!("OUT_DIR"), "/rig_config.rs"));
 
@@ -51,21 +54,9 @@ fn panic(_info: &PanicInfo) -> ! {
     halt();
 }
 
-/// The mode `new_controller` starts in, for the header (known without
-/// building a Controller in `main`'s frame).
-#[cfg(not(any(feature = "bench-running", feature = "start-running")))]
-const START_MODE: controllers::Mode = controllers::Mode::Homing;
-#[cfg(any(feature = "bench-running", feature = "start-running"))]
-const START_MODE: controllers::Mode = controllers::Mode::Running;
-
-#[cfg(not(any(feature = "bench-running", feature = "start-running")))]
+/// The controller as the build starts it (`variant::START_MODE`).
 const fn new_controller() -> Controller {
-    Controller::new(CONFIG)
-}
-
-#[cfg(any(feature = "bench-running", feature = "start-running"))]
-const fn new_controller() -> Controller {
-    Controller::new_running(CONFIG, 0, 0)
+    if variant::START_RUNNING { Controller::new_running(CONFIG, 0, 0) } else { Controller::new(CONFIG) }
 }
 
 /// The law's arithmetic, chosen when the firmware is built
@@ -131,11 +122,9 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
 
     let mut seq: u32 = 0;
     let mut dropped: u32 = 0;
-    // `bench-loop-cycles`: the previous cycle's whole loop body (step and
-    // telemetry) goes into step_cycles instead of the step alone.
-    #[cfg(feature = "bench-loop-cycles")]
+    // The previous cycle's loop body or record encoding, for the bench
+    // builds that report it in step_cycles (`variant::STEP_CYCLES`).
     let mut loop_cycles: u16 = 0;
-    #[cfg(feature = "bench-encode-cycles")]
     let mut encode_cycles: u16 = 0;
     let mut line = [0u8; if MAX_RECORD_LEN > MAX_EVENT_LEN { MAX_RECORD_LEN } else { MAX_EVENT_LEN }];
     loop {
@@ -143,18 +132,14 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
         let now_us = timer::wait_tick();
 
         let start = timer::count();
-        #[cfg(not(feature = "bench-running"))]
-        let inputs = encoders::read();
-        #[cfg(feature = "bench-running")]
-        let inputs = encoders::read_bench(seq);
+        let inputs = if variant::BENCH_INPUTS { encoders::read_bench(seq) } else { encoders::read() };
         let out = controller.step_board::<INTEGER_LAW>(inputs, now_us);
         timer::set_duty(out.duty);
-        #[cfg(not(any(feature = "bench-loop-cycles", feature = "bench-encode-cycles")))]
-        let step_cycles = timer::cycles_since(start);
-        #[cfg(feature = "bench-loop-cycles")]
-        let step_cycles = loop_cycles;
-        #[cfg(feature = "bench-encode-cycles")]
-        let step_cycles = encode_cycles;
+        let step_cycles = match STEP_CYCLES {
+            StepCycles::Step => timer::cycles_since(start),
+            StepCycles::Loop => loop_cycles,
+            StepCycles::Encode => encode_cycles,
+        };
         // The duty is out: the rest of the step (the balancing filter's
         // prior, the integer law's integral sum) costs no latency.
         if INTEGER_LAW {
@@ -179,22 +164,23 @@ fn control_loop(tc1: &avr_device::atmega328p::TC1) -> ! {
             dropped,
             step_cycles,
         };
-        #[cfg(feature = "bench-encode-cycles")]
-        let encode_start = timer::count();
-        let encoded = telemetry::encode_record(&record, &mut line);
-        #[cfg(feature = "bench-encode-cycles")]
-        {
+        if STEP_CYCLES == StepCycles::Encode {
+            let encode_start = timer::count();
+            let encoded = telemetry::encode_record(&record, &mut line);
             encode_cycles = timer::cycles_since(encode_start);
+            uart::queue_encoded(&line, encoded, &mut dropped);
+        } else {
+            let encoded = telemetry::encode_record(&record, &mut line);
+            uart::queue_encoded(&line, encoded, &mut dropped);
         }
-        uart::queue_encoded(&line, encoded, &mut dropped);
         seq = seq.wrapping_add(1);
-        #[cfg(feature = "bench-loop-cycles")]
-        {
+        if STEP_CYCLES == StepCycles::Loop {
             loop_cycles = timer::cycles_since(start);
         }
 
-        #[cfg(feature = "sim")]
-        if seq >= SIM_CYCLES {
+        if let Some(cycles) = variant::HALT_AFTER_CYCLES
+            && seq >= cycles
+        {
             timer::set_duty(0);
             while !uart::idle() {}
             timer::motor_off_now();

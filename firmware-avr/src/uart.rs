@@ -79,7 +79,6 @@ pub fn queue_encoded(line: &[u8], encoded: Option<usize>, dropped: &mut u32) {
 }
 
 /// Every queued byte has gone to the shift register.
-#[cfg_attr(not(feature = "sim"), allow(dead_code))]
 pub fn idle() -> bool {
     TX_HEAD.get() == TX_TAIL.get()
 }
