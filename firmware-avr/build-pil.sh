@@ -16,29 +16,11 @@ rig_dir="$here/../model/rigs/seed"
 out="$here/target/pil"
 mkdir -p "$out"
 
-# The table's rows as name|gains|start|arithmetic|mutation (its keys are one
-# per line, `key = "value"`; anything else in a row is for the tests).
-rows() {
-  awk '
-    function flush() { if (name != "") print name "|" gains "|" start "|" arith "|" mut }
-    /^\[\[variant\]\]/ { flush(); name = ""; gains = ""; start = "homing"; arith = "float"; mut = ""; next }
-    /^[a-z_]+ = "/ {
-      key = $1; val = $0; sub(/^[a-z_]+ = "/, "", val); sub(/".*$/, "", val)
-      if (key == "name") name = val; else if (key == "gains") gains = val
-      else if (key == "start") start = val; else if (key == "arithmetic") arith = val
-      else if (key == "mutation") mut = val
-    }
-    END { flush() }' "$here/variants.toml"
-}
+source "$here/variants.sh"
 
 build() { # name gains start arithmetic mutation
   local name=$1 gains=$2 start=$3 arith=$4 mutation=$5 features
-  case "$start" in
-    homing) features="" ;;
-    running) features="start-running" ;;
-    swing-up) features="swing-up" ;;
-    *) echo "build-pil: variants.toml, $name: start = \"$start\": expected homing, running or swing-up" >&2; exit 2 ;;
-  esac
+  features=$(start_features "$name" "$start") || exit 2
   [ -f "$rig_dir/$gains" ] || { echo "build-pil: variants.toml, $name: gains = \"$gains\": no such file in $rig_dir" >&2; exit 2; }
   local elf="$here/target/avr-none/release/firmware-avr.elf"
   rm -f "$elf"

@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Build the Arduino Uno firmware and check it fits: flash ≤ 31.5 KB (the Uno's
+# Build the Arduino Uno firmware and check it fits (`build.sh` for the rig's
+# gains, `build.sh VARIANT` for a flashable row of variants.toml, e.g.
+# `build.sh startup-quiet-integer`): flash ≤ 31.5 KB (the Uno's
 # bootloader keeps 0.5 KB of the 32 KB), static RAM (.data + .bss) ≤ 1.5 KB of
 # the 2 KB, leaving the rest to the stack.
 #
@@ -16,7 +18,26 @@ if ! command -v "$cargo_bin" >/dev/null; then
 fi
 # rustup's proxies set RUSTC/RUSTUP_TOOLCHAIN for child processes; the AVR
 # build must use the compiler that matches the library source it builds.
-env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "$cargo_bin" build --release "$@"
+# `build.sh VARIANT [cargo args]`: a row of variants.toml, if it may be
+# flashed (it starts as flashed and carries no must-fail fault); without
+# one, the rig's own gains as FIRMWARE_* say (the `startup` row by default).
+variant_env=()
+if [ $# -gt 0 ] && [[ "$1" != -* ]]; then
+  source "$here/variants.sh"
+  row=$(rows | awk -F'|' -v n="$1" '$1 == n')
+  [ -n "$row" ] || { echo "firmware build: $1: no such row in firmware-avr/variants.toml (names: $(rows | cut -d'|' -f1 | tr '\n' ' '))" >&2; exit 2; }
+  IFS='|' read -r name gains start arith mutation <<< "$row"
+  if [ "$start" = running ] || [ -n "$mutation" ]; then
+    echo "firmware build: $name is a processor-in-the-loop build (start = $start${mutation:+, mutation $mutation}) and must never be flashed; build it with build-pil.sh" >&2
+    exit 2
+  fi
+  features=$(start_features "$name" "$start") || exit 2
+  variant_env=(FIRMWARE_GAINS="$here/../model/rigs/seed/$gains" FIRMWARE_ARITHMETIC="$arith")
+  shift
+  set -- ${features:+--features "$features"} "$@"
+  echo "firmware build: $name ($gains, $start, $arith)"
+fi
+env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "${variant_env[@]}" "$cargo_bin" build --release "$@"
 elf="$here/target/avr-none/release/firmware-avr.elf"
 [ -f "$elf" ] || { echo "firmware build: $elf was not produced" >&2; exit 1; }
 

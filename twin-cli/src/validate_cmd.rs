@@ -286,6 +286,9 @@ pub(crate) fn print_report(r: &Report) {
             .into_iter().filter_map(|(on, n)| on.then_some(n)).collect();
         println!("  every run balances with {} (the judged margins below are the loop without them; the complete loop's follow them)", names.join(", "));
     }
+    if !r.limits.arithmetic.is_float() {
+        println!("  every run's law runs in integers per encoder count (--arithmetic integer)");
+    }
     if let Some(f) = &r.firmware {
         println!("  processor in the loop: every run on {f} in simavr (its own period, latency and estimator; no sensor noise on the pins)");
     }

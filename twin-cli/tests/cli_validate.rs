@@ -147,6 +147,39 @@ fn gains_with_the_wrong_sign_are_not_safe_to_flash() {
     assert_eq!(v["kill_reasons"]["angle"].as_u64(), Some(6));
 }
 
+#[test]
+fn the_mutation_and_the_arithmetic_are_chosen_on_the_command_line() {
+    let dir = scratch("cli_validate_realisation");
+    // `--mutation negate-k` is the file with K negated, as the must-fail build has it.
+    let json = dir.join("negated.json");
+    let out = twin(&["validate", "--mutation", "negate-k", "--runs", "4", "--json", json.to_str().unwrap(), "--out", dir.join("o").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = report(&json);
+    assert!(v["gains_source"].as_str().unwrap().ends_with("(negate-k)"), "{}", v["gains_source"]);
+    assert_eq!(v["kill_reasons"]["angle"].as_u64(), Some(4));
+    // The integer law: said in the output and the report, the same design.
+    let (out, integer) = validate(&dir, "integer", &["--gains", "model/rigs/seed/gains-quiet.toml", "--arithmetic", "integer", "--plant", "analytic"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("runs in integers per encoder count"));
+    assert_eq!(integer["limits"]["arithmetic"], Value::String("integer".into()));
+    let (_, float) = validate(&dir, "float", &["--gains", "model/rigs/seed/gains-quiet.toml", "--plant", "analytic"]);
+    assert!(float["limits"].get("arithmetic").is_none(), "float is the default and left out: {}", float["limits"]);
+    assert_eq!(integer["k"], float["k"]);
+    // What cannot be realised is refused, with the reason.
+    for (args, expect) in [
+        (vec!["--arithmetic", "fixed"], "expected \"float\" or \"integer\""),
+        (vec!["--mutation", "half-k"], "negate-k, flip-energy-gain, low-energy-target"),
+        (vec!["--gains", "model/rigs/seed/gains-quiet-observer.toml", "--arithmetic", "integer"], "no Kalman filter"),
+    ] {
+        let refused = dir.join("refused");
+        let mut a = vec!["validate", "--runs", "2", "--out", refused.to_str().unwrap()];
+        a.extend_from_slice(&args);
+        let out = twin(&a);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expect), "{args:?}: {stderr}");
+    }
+}
+
 // The fast path.
 
 fn validate_seed5(dir: &std::path::Path, name: &str, extra: &[&str]) -> (std::process::Output, Value) {

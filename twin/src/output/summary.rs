@@ -95,6 +95,9 @@ pub fn print_summary(setup: &SimSetup, o: &RunOutcome) {
         if !parts.is_empty() {
             println!("  balancing adds: {}", parts.join("; "));
         }
+        if b.arithmetic == controllers::Arithmetic::Integer {
+            println!("  the law runs in integers per encoder count ([controller] arithmetic = \"integer\")");
+        }
     }
     for w in &setup.warnings {
         println!("  {w}");
