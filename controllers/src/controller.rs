@@ -12,7 +12,6 @@ use crate::derived::DerivedConstants;
 use crate::counts_law::{CountsEstimator, CountsLaw};
 use crate::encoder::signed_counts;
 use crate::estimator::{SharedTiming, StateEstimate, VelocityEstimator};
-use crate::lqr::lqr_force_n;
 use crate::supervisor::{Command, Event, Mode, Supervisor};
 
 /// Everything one step decides.
@@ -283,64 +282,53 @@ impl Controller {
                     // The same law in integers; its force only for the twin.
                     c.balance()
                 }
-                Estimation::Float(_) if !integer && config.balance.is_none() => {
-                    // The seed firmware's law, operation for operation.
-                    let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
-                    (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
-                }
-                Estimation::Float(_) if !integer && catch_share.is_some() => {
-                    // The catch: the seed's law with the catch's gains. The
-                    // additions wait for the hand-over; the filter is told
-                    // the force, and starts afresh there.
-                    let raw_n = match config.balance.catch {
-                        Some(c) => c.force_raw_n(&config.gains, &estimate, catch_share.unwrap_or(0.0)),
-                        None => 0.0,
-                    };
-                    let force_n = saturate_force_n(raw_n, config.force_limit_n);
-                    let duty = force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator);
-                    if let Some(o) = config.balance.observer.as_ref() {
-                        self.observer.idle(o.applied_force_n(duty, x_dot_m_s));
-                    }
-                    (duty, force_n)
-                }
-                Estimation::Float(_) if !integer && !config.balance.has_additions() => {
-                    // After the catch, without additions: the seed's law.
-                    let force_n = lqr_force_n(&config.gains, &estimate, config.force_limit_n);
-                    (force_to_duty_scaled(force_n, x_dot_m_s, &derived.actuator), force_n)
-                }
                 Estimation::Float(_) if !integer => {
-                    let mut request_n = match config.balance.observer.as_ref() {
-                        Some(gains) => {
-                            estimate = self.observer.correct(gains, theta_rad, x_m, estimate);
-                            // Cancel the force the filter sees the model lacks.
-                            lqr_force_raw_n(&config.gains, &estimate) - self.observer.disturbance_n()
-                        }
-                        None => lqr_force_raw_n(&config.gains, &estimate),
+                    // The catch holds: its K alone, no additions (they wait
+                    // for the hand-over; the filter is told the force and
+                    // starts afresh there). Else the law's K, with its
+                    // additions when it has any; the seed's law without.
+                    let stage = match catch_share {
+                        Some(share) => FloatStage::Catch { share },
+                        None if config.balance.has_additions() => FloatStage::Additions,
+                        None => FloatStage::Plain,
                     };
-                    if let Some(action) = config.balance.integral.as_ref() {
-                        request_n += self.integrator.force_n(action);
-                    }
-                    let (feed_forward_n, friction_n) = match config.balance.dead_band.as_ref() {
-                        Some(ff) => {
-                            let share = ff.share(request_n);
-                            (ff.offset_n * share, ff.coulomb_n * share)
-                        }
-                        None => (0.0, 0.0),
+                    let mut stages = FloatStages {
+                        config,
+                        derived,
+                        stage,
+                        estimate,
+                        theta_rad,
+                        x_m,
+                        observer: &mut self.observer,
+                        integrator: &self.integrator,
+                        friction_n: 0.0,
                     };
-                    let force_n = saturate_force_n(request_n + feed_forward_n, config.force_limit_n);
-                    let duty = force_to_duty_scaled(force_n, estimate.x_dot_m_s, &derived.actuator);
-                    if let Some(action) = config.balance.integral.as_ref() {
-                        let cap = derived.actuator.duty_cap_counts;
-                        let at_cap = if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 };
-                        // The measured x, not the estimate: a force the filter's
-                        // model lacks biases its x̂, and the integral must null
-                        // where the cart really is.
-                        self.integrator.advance(action, x_m - config.gains.x_ref_m, at_cap);
-                    }
-                    if let Some(o) = config.balance.observer.as_ref() {
-                        // The filter's model has no friction: tell it the force
-                        // left after the friction the feed-forward pays for.
-                        self.pending_prior_force_n = Some(o.applied_force_n(duty, estimate.x_dot_m_s) - friction_n);
+                    let (duty, force_n) = crate::law::balance(&mut stages);
+                    let friction_n = stages.friction_n;
+                    estimate = stages.estimate;
+                    // What the duty sets going for the next sample.
+                    match stage {
+                        FloatStage::Catch { .. } => {
+                            if let Some(o) = config.balance.observer.as_ref() {
+                                self.observer.idle(o.applied_force_n(duty, x_dot_m_s));
+                            }
+                        }
+                        FloatStage::Additions => {
+                            if let Some(action) = config.balance.integral.as_ref() {
+                                let cap = derived.actuator.duty_cap_counts;
+                                let at_cap = if duty >= cap { 1 } else if duty <= -cap { -1 } else { 0 };
+                                // The measured x, not the estimate: a force the filter's
+                                // model lacks biases its x̂, and the integral must null
+                                // where the cart really is.
+                                self.integrator.advance(action, x_m - config.gains.x_ref_m, at_cap);
+                            }
+                            if let Some(o) = config.balance.observer.as_ref() {
+                                // The filter's model has no friction: tell it the force
+                                // left after the friction the feed-forward pays for.
+                                self.pending_prior_force_n = Some(o.applied_force_n(duty, estimate.x_dot_m_s) - friction_n);
+                            }
+                        }
+                        FloatStage::Plain => {}
                     }
                     (duty, force_n)
                 }
@@ -387,6 +375,98 @@ impl Controller {
             (estimate.theta_dot_rad_s, estimate.x_dot_m_s) = self.estimation.velocities(derived, config.control_period_s);
         }
         StepOutput { duty, mode: supervised.mode, event: supervised.event, estimate, force_n, swing_energy }
+    }
+}
+
+/// Which of the float law's forms a balancing step runs.
+#[derive(Clone, Copy, PartialEq)]
+enum FloatStage {
+    /// The seed firmware's law: −K·state, limited, to duty.
+    Plain,
+    /// The catch's K (its share blended with the law's), no additions.
+    Catch { share: f32 },
+    /// The law's K with the filter, the integral and the feed-forward it has.
+    Additions,
+}
+
+/// The law's stages in f32 ([`crate::law::Stages`]), operation for
+/// operation as the seed firmware and the additions always ran them.
+struct FloatStages<'a> {
+    config: &'a ControllerConfig,
+    derived: &'a DerivedConstants,
+    stage: FloatStage,
+    /// The per-axis estimate in; the filter's correction of it out.
+    estimate: StateEstimate,
+    theta_rad: f32,
+    x_m: f32,
+    observer: &'a mut Observer,
+    integrator: &'a Integrator,
+    /// The Coulomb part of the feed-forward this step (the filter's model
+    /// has no friction).
+    friction_n: f32,
+}
+
+impl crate::law::Stages for FloatStages<'_> {
+    type Force = f32;
+
+    #[inline(always)]
+    fn feedback(&mut self) -> f32 {
+        let config = self.config;
+        match self.stage {
+            FloatStage::Plain => lqr_force_raw_n(&config.gains, &self.estimate),
+            FloatStage::Catch { share } => match config.balance.catch {
+                Some(c) => c.force_raw_n(&config.gains, &self.estimate, share),
+                None => 0.0,
+            },
+            FloatStage::Additions => match config.balance.observer.as_ref() {
+                Some(gains) => {
+                    self.estimate = self.observer.correct(gains, self.theta_rad, self.x_m, self.estimate);
+                    // Cancel the force the filter sees the model lacks.
+                    lqr_force_raw_n(&config.gains, &self.estimate) - self.observer.disturbance_n()
+                }
+                None => lqr_force_raw_n(&config.gains, &self.estimate),
+            },
+        }
+    }
+
+    #[inline(always)]
+    fn integral(&self) -> Option<f32> {
+        match (self.stage, self.config.balance.integral.as_ref()) {
+            (FloatStage::Additions, Some(action)) => Some(self.integrator.force_n(action)),
+            _ => None,
+        }
+    }
+
+    /// With additions, the feed-forward is always added (0 without a dead
+    /// band), as the law always did: the sum's sign of zero is kept.
+    #[inline(always)]
+    fn feed_forward(&mut self, request: f32) -> Option<f32> {
+        if self.stage != FloatStage::Additions {
+            return None;
+        }
+        Some(match self.config.balance.dead_band.as_ref() {
+            Some(ff) => {
+                let share = ff.share(request);
+                self.friction_n = ff.coulomb_n * share;
+                ff.offset_n * share
+            }
+            None => 0.0,
+        })
+    }
+
+    #[inline(always)]
+    fn sum(a: f32, b: f32) -> f32 {
+        a + b
+    }
+
+    #[inline(always)]
+    fn limit(&self, request: f32) -> f32 {
+        saturate_force_n(request, self.config.force_limit_n)
+    }
+
+    #[inline(always)]
+    fn duty(&self, force: f32) -> i16 {
+        force_to_duty_scaled(force, self.estimate.x_dot_m_s, &self.derived.actuator)
     }
 }
 

@@ -29,6 +29,7 @@ pub mod firmware;
 #[cfg(feature = "fixtures")]
 pub mod fixtures;
 pub mod gains;
+pub mod law;
 pub mod lqr;
 pub mod observer;
 pub mod progmem;
