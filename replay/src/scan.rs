@@ -6,7 +6,7 @@
 //! segment: no records are kept.
 
 use controllers::Arithmetic;
-use controllers::design::{EstimatorChoice, GainsChoice, ResolvedGains, apply_arithmetic, controller_config, resolve_gains};
+use controllers::design::{GainsChoice, RealiseError, ResolvedGains, apply_arithmetic, design_config, resolve_gains};
 use controllers::firmware::GainsHash;
 use controllers::telemetry::Record;
 use controllers::{BoardInputs, Controller, Mode, StateEstimate};
@@ -23,8 +23,10 @@ use crate::stream::{Item, LogAnalyzer, RecordItem, read_log};
 pub fn firmware_controller(header: &HeaderLine, rig: &Rig, gains: &ResolvedGains, notes: &mut Vec<String>) -> Result<Controller, ReplayError> {
     notes.extend(gains.warning());
     let period_s = header.period_us as f64 * 1e-6;
-    let mut config = controller_config(rig, gains.k, period_s, EstimatorChoice::BackwardDifference).map_err(TwinError::from)?;
-    gains.balance.apply(rig, period_s, &mut config).map_err(|e| ReplayError::Input(format!("{}: {e}", gains.source)))?;
+    let mut config = design_config(rig, gains.k, period_s, &gains.balance, Arithmetic::Float).map_err(|e| match e {
+        RealiseError::Rig(e) => ReplayError::from(TwinError::from(e)),
+        RealiseError::Design(e) => ReplayError::Input(format!("{}: {e}", gains.source)),
+    })?;
     // The arithmetic is the build's choice, not the gains file's: the one
     // whose law hashes to the header's is the one flashed (a design that
     // does not fold has only the float law).

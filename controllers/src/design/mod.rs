@@ -45,6 +45,6 @@ pub use lqr::{
 pub use observer::{NoiseSpec, ObserverDesign, ObserverParams, design_observer, observer_gains, rig_noise};
 pub use rig_config::{ConfigError, EstimatorChoice, config_rust_expr, controller_config};
 pub use swing_up::{SwingUpParams, swing_up_config};
-pub use realisation::{FirmwareTiming, Realisation, Resolved, apply_arithmetic, loop_period_s, resolve as resolve_realisation, sample_lead_s};
+pub use realisation::{FirmwareTiming, RealiseError, Realisation, Resolved, apply_arithmetic, design_config, loop_period_s, resolve as resolve_realisation, sample_lead_s};
 pub use riccati::{RiccatiSolution, care_residual, dare_residual, solve_care, solve_dare};
 pub use validate::{PSD_TOL, SYMMETRY_TOL};

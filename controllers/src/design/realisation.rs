@@ -6,15 +6,18 @@
 //! and the realisation — the arithmetic, the start mode and the sample lead
 //! — chosen when the firmware is built (`FIRMWARE_ARITHMETIC`, features) or
 //! a run starts (`[controller] arithmetic`, `--arithmetic`), never by
-//! copying a gains file. [`resolve`] is what `firmware-avr/build.rs`, SIL,
-//! PIL and campaigns all call: the loop period ([`loop_period_s`]), the
-//! sample lead ([`sample_lead_s`]) and the controller's constants come from
-//! here alone.
+//! copying a gains file. [`resolve`] is the firmware build's
+//! (`firmware-avr/build.rs`); campaigns and closed-loop replay build the
+//! same constants with [`design_config`], and SIL (`twin::sim::setup`, which
+//! also sets a run's set-point and estimator) with [`apply_arithmetic`]; all
+//! of them take the loop period from [`loop_period_s`] and the sample lead
+//! from [`sample_lead_s`].
 
 use model::Rig;
 
+use super::compensation::BalanceParams;
 use super::gains_choice::ResolvedGains;
-use super::rig_config::{EstimatorChoice, controller_config};
+use super::rig_config::{ConfigError, EstimatorChoice, controller_config};
 use super::swing_up::swing_up_config;
 use crate::config::{Arithmetic, ControllerConfig};
 use crate::counts_law::CountsLaw;
@@ -52,14 +55,6 @@ pub fn parse_arithmetic(name: &str) -> Result<Arithmetic, String> {
     }
 }
 
-/// The name [`parse_arithmetic`] reads.
-pub fn arithmetic_name(arithmetic: Arithmetic) -> &'static str {
-    match arithmetic {
-        Arithmetic::Float => "float",
-        Arithmetic::Integer => "integer",
-    }
-}
-
 /// Sets the law's arithmetic on a configuration whose design is already in
 /// it, refusing — with the reason — a design the integer law cannot hold,
 /// so that no controller is ever built on one that does not fold.
@@ -69,6 +64,34 @@ pub fn apply_arithmetic(arithmetic: Arithmetic, config: &mut ControllerConfig) -
     }
     config.balance.arithmetic = arithmetic;
     Ok(())
+}
+
+/// Why a design has no controller on a rig.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RealiseError {
+    /// The rig cannot carry the controller (`controller_config`'s reason).
+    Rig(ConfigError),
+    /// The design's additions or its arithmetic cannot be realised on it.
+    Design(String),
+}
+
+impl core::fmt::Display for RealiseError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Rig(e) => write!(f, "{e}"),
+            Self::Design(e) => f.write_str(e),
+        }
+    }
+}
+
+/// The controller's constants for K and its additions on `rig` at
+/// `period_s`, on the seed firmware's estimator, realised in `arithmetic`:
+/// what a firmware flashes for that design and loop.
+pub fn design_config(rig: &Rig, k: [f64; 4], period_s: f64, balance: &BalanceParams, arithmetic: Arithmetic) -> Result<ControllerConfig, RealiseError> {
+    let mut config = controller_config(rig, k, period_s, EstimatorChoice::BackwardDifference).map_err(RealiseError::Rig)?;
+    balance.apply(rig, period_s, &mut config).map_err(RealiseError::Design)?;
+    apply_arithmetic(arithmetic, &mut config).map_err(RealiseError::Design)?;
+    Ok(config)
 }
 
 /// The loop period a design runs at: the period it was designed for (a
@@ -158,6 +181,11 @@ impl Mutation {
     pub const ALL: [(&'static str, Mutation); 3] =
         [("negate-k", Mutation::NegateK), ("flip-energy-gain", Mutation::FlipEnergyGain), ("low-energy-target", Mutation::LowEnergyTarget)];
 
+    /// The name [`Mutation::parse`] reads.
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(_, m)| *m == self).map_or("mutated", |(n, _)| *n)
+    }
+
     pub fn parse(name: &str) -> Result<Mutation, String> {
         Self::ALL.iter().find(|(n, _)| *n == name).map(|(_, m)| *m).ok_or_else(|| {
             let names: Vec<&str> = Self::ALL.iter().map(|(n, _)| *n).collect();
@@ -179,7 +207,7 @@ impl Mutation {
                 }
             }
         }
-        gains.source = format!("{} ({})", gains.source, Self::ALL.iter().find(|(_, m)| *m == self).map_or("mutated", |(n, _)| *n));
+        gains.source = format!("{} ({})", gains.source, self.name());
         Ok(())
     }
 }
@@ -200,7 +228,8 @@ pub struct Resolved {
 }
 
 /// Resolves a rig, its design and a realisation into what is flashed: the
-/// one function behind `firmware-avr/build.rs`, SIL, PIL and campaigns.
+/// constants ([`design_config`]), the loop period and the sample lead, the
+/// gains hash, and what a user should be told about them.
 pub fn resolve(rig: &Rig, gains: &ResolvedGains, realisation: &Realisation) -> Result<Resolved, String> {
     let h = rig.hardware.as_ref().ok_or_else(|| format!("rig '{}' has no hardware profile (rig.toml): nothing to flash", rig.id))?;
     let rig_period_s = h.control.period_s.value;
@@ -211,9 +240,10 @@ pub fn resolve(rig: &Rig, gains: &ResolvedGains, realisation: &Realisation) -> R
         None => notes.push(format!("{}: a continuous-time gain, realised for the {rig_period_s} s loop", gains.source)),
         _ => {}
     }
-    let mut config = controller_config(rig, gains.k, period_s, EstimatorChoice::BackwardDifference).map_err(|e| e.to_string())?;
-    gains.balance.apply(rig, period_s, &mut config).map_err(|e| format!("{}: {e}", gains.source))?;
-    apply_arithmetic(realisation.arithmetic, &mut config).map_err(|e| format!("{}: {e}", gains.source))?;
+    let mut config = design_config(rig, gains.k, period_s, &gains.balance, realisation.arithmetic).map_err(|e| match e {
+        RealiseError::Rig(e) => e.to_string(),
+        RealiseError::Design(e) => format!("{}: {e}", gains.source),
+    })?;
     let swings_up = realisation.start == StartMode::SwingUp;
     if swings_up {
         let params = gains.swing_up.as_ref().ok_or_else(|| format!("{}: swinging up needs a gains file with a [swing_up] table (twin swingup --out FILE)", gains.source))?;
@@ -260,10 +290,16 @@ mod tests {
     }
 
     #[test]
-    fn arithmetic_names_round_trip_and_others_are_refused() {
-        for a in [Arithmetic::Float, Arithmetic::Integer] {
-            assert_eq!(parse_arithmetic(arithmetic_name(a)), Ok(a));
-        }
+    fn arithmetic_names_are_read_and_others_are_refused() {
+        assert_eq!(parse_arithmetic("float"), Ok(Arithmetic::Float));
+        assert_eq!(parse_arithmetic("integer"), Ok(Arithmetic::Integer));
         assert!(parse_arithmetic("fixed").unwrap_err().contains("expected \"float\" or \"integer\""));
+    }
+
+    #[test]
+    fn mutations_are_read_by_the_names_they_give() {
+        for (name, m) in Mutation::ALL {
+            assert_eq!((Mutation::parse(name), m.name()), (Ok(m), name));
+        }
     }
 }

@@ -93,10 +93,10 @@ impl Campaign {
     /// nominal period.
     fn flashed_config(&self) -> Result<controllers::ControllerConfig, TwinError> {
         let period_s = self.nominal_period_s();
-        let mut config = controllers::design::controller_config(&self.rig, self.k, period_s, controllers::design::EstimatorChoice::BackwardDifference)?;
-        self.balance.apply(&self.rig, period_s, &mut config).map_err(|e| TwinError::Input(format!("{}: {e}", self.gains_source)))?;
-        controllers::design::apply_arithmetic(self.limits.arithmetic.law(), &mut config).map_err(|e| TwinError::Input(format!("{}: realised with {e}", self.gains_source)))?;
-        Ok(config)
+        controllers::design::design_config(&self.rig, self.k, period_s, &self.balance, self.limits.arithmetic.law()).map_err(|e| match e {
+            controllers::design::RealiseError::Rig(e) => TwinError::Config(e),
+            controllers::design::RealiseError::Design(e) => TwinError::Input(format!("{}: {e}", self.gains_source)),
+        })
     }
 
     /// The control period the margins are judged at: the campaign's
