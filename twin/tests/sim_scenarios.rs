@@ -110,6 +110,17 @@ fn the_supervisor_with_ideal_sensors_is_refused_at_the_sensors_kind() {
 }
 
 #[test]
+fn the_integer_law_without_encoders_is_refused_at_the_arithmetic() {
+    // The ideal board has no counts to fold the law onto.
+    let text = "name = \"x\"\nduration_s = 2.0\n[controller]\nkind = \"lqr\"\narithmetic = \"integer\"\n[sensors]\nkind = \"ideal\"\n";
+    let e = parse_err(text);
+    assert_at(&e, text, "arithmetic");
+    assert!(e.message.contains("controller.arithmetic") && e.message.contains("encoder counts"), "{e}");
+    let text = "name = \"x\"\nduration_s = 2.0\n[controller]\nkind = \"lqr\"\narithmetic = \"fixed\"\n";
+    assert!(parse_err(text).message.contains("integer"), "an unknown arithmetic names the ones there are");
+}
+
+#[test]
 fn every_scenario_in_the_suite_parses() {
     let mut n = 0;
     for entry in std::fs::read_dir(repo().join("scenarios")).unwrap() {

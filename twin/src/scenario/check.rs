@@ -111,6 +111,11 @@ impl Scenario {
         if c.kind.starts_before_balancing() && self.sensors.kind == SensorKind::Ideal {
             return bad("sensors.kind", "the supervisor needs encoders and the limit switch: expected \"encoders\"".to_string());
         }
+        if !c.arithmetic.is_float() && (c.kind == ControllerKind::None || self.sensors.kind == SensorKind::Ideal) {
+            // The ideal board runs the f32 law on the true state: an
+            // integer law there would be a setting nothing reads.
+            return bad("controller.arithmetic", "the integer law runs on the firmware's encoder counts: expected sensors.kind = \"encoders\" and a controller".to_string());
+        }
         if c.kind == ControllerKind::WaitingLift && self.hand.is_none() {
             return bad("hand", "kind = \"waiting-lift\" waits for a hand to lift the pendulum: expected a [hand] table".to_string());
         }
