@@ -12,21 +12,23 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 cd "$here"
 cargo_bin=${CARGO_AVR:-/usr/bin/cargo}
-rig_dir="$here/../model/rigs/seed"
 out="$here/target/pil"
 mkdir -p "$out"
 
 source "$here/variants.sh"
 
 build() { # name gains start arithmetic mutation
-  local name=$1 gains=$2 start=$3 arith=$4 mutation=$5 features
-  features=$(start_features "$name" "$start") || exit 2
-  [ -f "$rig_dir/$gains" ] || { echo "build-pil: variants.toml, $name: gains = \"$gains\": no such file in $rig_dir" >&2; exit 2; }
+  local name=$1 gains=$2 start=$3 arith=$4 mutation=$5
+  variant_build "$@" || exit 2
   local elf="$here/target/avr-none/release/firmware-avr.elf"
   rm -f "$elf"
-  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO \
-    FIRMWARE_GAINS="$rig_dir/$gains" FIRMWARE_ARITHMETIC="$arith" ${mutation:+FIRMWARE_MUTATION="$mutation"} \
-    "$cargo_bin" build --release ${features:+--features "$features"} 2>&1 | grep -v '^\s*Compiling' || true
+  local status
+  set +e
+  env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "${variant_env[@]}" \
+    "$cargo_bin" build --release ${variant_features:+--features "$variant_features"} 2>&1 | grep -v '^\s*Compiling'
+  status=${PIPESTATUS[0]}
+  set -e
+  [ "$status" -eq 0 ] || { echo "build-pil: $name: cargo build failed (exit $status)" >&2; exit 1; }
   [ -f "$elf" ] || { echo "build-pil: $name: $elf was not produced" >&2; exit 1; }
   cp "$elf" "$out/$name.elf"
   echo "build-pil: $out/$name.elf ($gains, $start, $arith${mutation:+, mutation $mutation})"

@@ -31,10 +31,9 @@ if [ $# -gt 0 ] && [[ "$1" != -* ]]; then
     echo "firmware build: $name is a processor-in-the-loop build (start = $start${mutation:+, mutation $mutation}) and must never be flashed; build it with build-pil.sh" >&2
     exit 2
   fi
-  features=$(start_features "$name" "$start") || exit 2
-  variant_env=(FIRMWARE_GAINS="$here/../model/rigs/seed/$gains" FIRMWARE_ARITHMETIC="$arith")
+  variant_build "$name" "$gains" "$start" "$arith" "$mutation" || exit 2
   shift
-  set -- ${features:+--features "$features"} "$@"
+  set -- ${variant_features:+--features "$variant_features"} "$@"
   echo "firmware build: $name ($gains, $start, $arith)"
 fi
 env -u RUSTC -u RUSTUP_TOOLCHAIN -u RUSTDOC -u CARGO "${variant_env[@]}" "$cargo_bin" build --release "$@"

@@ -15,12 +15,19 @@ rows() {
     END { flush() }' "$(dirname "${BASH_SOURCE[0]}")/variants.toml"
 }
 
-# The features of a row's start mode.
-start_features() { # name start
-  case "$2" in
-    homing) echo "" ;;
-    running) echo "start-running" ;;
-    swing-up) echo "swing-up" ;;
-    *) echo "variants.toml, $1: start = \"$2\": expected homing, running or swing-up" >&2; return 2 ;;
+# What a row builds with: `variant_build NAME GAINS START ARITH MUTATION`
+# sets variant_env (the FIRMWARE_* variables) and variant_features (the
+# cargo features of its start mode), or says what is wrong and returns 2.
+variant_build() {
+  local name=$1 gains=$2 start=$3 arith=$4 mutation=$5
+  local rig_dir
+  rig_dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/../model/rigs/seed" && pwd)"
+  case "$start" in
+    homing) variant_features="" ;;
+    running) variant_features="start-running" ;;
+    swing-up) variant_features="swing-up" ;;
+    *) echo "variants.toml, $name: start = \"$start\": expected homing, running or swing-up" >&2; return 2 ;;
   esac
+  [ -f "$rig_dir/$gains" ] || { echo "variants.toml, $name: gains = \"$gains\": no such file in $rig_dir" >&2; return 2; }
+  variant_env=(FIRMWARE_GAINS="$rig_dir/$gains" FIRMWARE_ARITHMETIC="$arith" ${mutation:+FIRMWARE_MUTATION="$mutation"})
 }
